@@ -97,6 +97,7 @@ from maglev_env.task import TaskConfig
 from maglev_env.vehicle import HEAVE, SWAY
 
 from .controllers import Controller, PassiveController, SB3Controller
+from .residual import ResidualController, check_residual, make_base
 
 DEFAULT_SEED = 1_000_000
 DEFAULT_SCENARIOS = (
@@ -351,14 +352,27 @@ def resolve_model(path: str | Path) -> tuple[Path, Path | None, Path | None]:
 class _SB3Factory:
     """Loads the model on first use; the network does not depend on the scenario."""
 
-    def __init__(self, name: str, model: Path, vecnorm: Path | None, algo: str | None) -> None:
+    def __init__(
+        self,
+        name: str,
+        model: Path,
+        vecnorm: Path | None,
+        algo: str | None,
+        base: str | None = None,
+        residual_scale: float = 1.0,
+    ) -> None:
         self.name, self.model, self.vecnorm, self.algo = name, model, vecnorm, algo
+        self.base, self.residual_scale = base, residual_scale
         self.controller: SB3Controller | None = None
 
-    def __call__(self, _: TaskConfig) -> Controller:
+    def __call__(self, config: TaskConfig) -> Controller:
         if self.controller is None:
             self.controller = SB3Controller(self.model, self.vecnorm, self.algo, name=self.name)
-        return self.controller
+        if self.base is None:
+            return self.controller
+        # The base is built for the scenario (its gains depend on the force limit and layout).
+        base = make_base(self.base, config)
+        return ResidualController(self.controller, base, self.residual_scale, name=self.name)
 
 
 def sb3_spec(name: str, path: str | Path) -> ControllerSpec:
@@ -366,13 +380,24 @@ def sb3_spec(name: str, path: str | Path) -> ControllerSpec:
     model, vecnorm, config = resolve_model(path)
     env_kwargs: dict[str, Any] = {}
     algo = None
+    base = None
+    scale = 1.0
     if config is not None:
         cfg = _load_yaml(config)
         run_kwargs = cfg.get("env_kwargs") or {}
         env_kwargs = {k: run_kwargs[k] for k in CONTROLLER_ENV_KEYS if k in run_kwargs}
         algo = cfg.get("algo")
+        base = cfg.get("base")
+        scale = float(cfg.get("residual_scale", 1.0))
+        try:
+            check_residual(base, scale)
+        except ValueError as exc:
+            raise BenchmarkError(f"{config}: {exc}") from None
     desc = f"{model}" + (f" + {vecnorm.name}" if vecnorm else " (no VecNormalize)")
-    return ControllerSpec(name, _SB3Factory(name, model, vecnorm, algo), env_kwargs, desc)
+    if base is not None:
+        desc += f", residual x{scale:g} on {base}"
+    factory = _SB3Factory(name, model, vecnorm, algo, base, scale)
+    return ControllerSpec(name, factory, env_kwargs, desc)
 
 
 def parse_controllers(text: str) -> list[ControllerSpec]:

@@ -23,6 +23,9 @@ from maglev_env.envs import MaglevBridgeEnv
 from maglev_env.envs.maglev_bridge import REWARD_TERMS, _check_action, _config
 from maglev_env.task import SuspensionTask
 
+from .controllers import Controller
+from .residual import check_residual, combine, make_base
+
 
 class MaglevSB3VecEnv(VecEnv):
     """``num_envs`` crossings as one SB3 vector environment.
@@ -32,6 +35,12 @@ class MaglevSB3VecEnv(VecEnv):
         on_bridge: ``MaglevBridge-v0`` (True) or ``MaglevGround-v0`` (False) task.
         max_episode_steps: optional truncation in control steps (besides the end of the route).
         bridge: modal data of another bridge.
+        base: name of a base controller (:data:`agents.residual.BASES`) whose action the
+            agent's action is added to (a residual policy), or None: the agent's action alone.
+        residual_scale: factor on the agent's action when it is added to the base's.
+        reseed: if given, every ``reset()`` seeds the members ``reseed + i`` again, so that
+            repeated evaluations run the same crossings (the autoresets within go on from
+            those generators).
         **kwargs: the environment arguments of :class:`maglev_env.envs.MaglevBridgeEnv`.
     """
 
@@ -41,11 +50,20 @@ class MaglevSB3VecEnv(VecEnv):
         on_bridge: bool = True,
         max_episode_steps: int | None = None,
         bridge: ModalBridge | None = None,
+        base: str | None = None,
+        residual_scale: float = 1.0,
+        reseed: int | None = None,
         **kwargs: Any,
     ) -> None:
         if not (isinstance(num_envs, int) and num_envs >= 1):
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        check_residual(base, residual_scale)
         self.task = SuspensionTask(_config(kwargs, on_bridge), num_envs, bridge)
+        self.base: Controller | None = (
+            make_base(base, self.task.config) if base is not None else None
+        )
+        self.residual_scale = float(residual_scale)
+        self.reseed = reseed
         low, high = self.task.observation_bounds()
         obs_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         act_space = spaces.Box(-1.0, 1.0, (self.task.n_actions,), dtype=np.float32)
@@ -56,6 +74,7 @@ class MaglevSB3VecEnv(VecEnv):
         self.rngs: list[np.random.Generator | None] = [None] * num_envs
         self._steps = np.zeros(num_envs, dtype=np.int64)
         self._actions: np.ndarray | None = None
+        self._obs: np.ndarray | None = None  # the last raw observations (the base's input)
 
     def _rng(self, i: int) -> np.random.Generator:
         seed = self._seeds[i]
@@ -78,10 +97,15 @@ class MaglevSB3VecEnv(VecEnv):
         return obs
 
     def reset(self) -> np.ndarray:
+        if self.reseed is not None:
+            self.seed(self.reseed)
         obs = np.stack([self._reset_member(i) for i in range(self.num_envs)])
         self._reset_seeds()
         self._reset_options()
-        return obs.astype(np.float32)
+        if self.base is not None:
+            self.base.reset()
+        self._obs = obs.astype(np.float32)
+        return self._obs.copy()
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = _check_action(actions, (self.num_envs, self.task.n_actions))
@@ -90,8 +114,13 @@ class MaglevSB3VecEnv(VecEnv):
         if self._actions is None:
             raise RuntimeError("step_async() must come before step_wait()")
         rngs = [r if r is not None else self._rng(i) for i, r in enumerate(self.rngs)]
+        actions = self._actions
+        if self.base is not None:
+            if self._obs is None:
+                raise RuntimeError("reset() must come before the first step")
+            actions = combine(self.base.act(self._obs), actions, self.residual_scale)
         obs, terms, terminated, truncated = self.task.step(
-            self._actions, rngs, np.ones(self.num_envs, dtype=bool)
+            actions, rngs, np.ones(self.num_envs, dtype=bool)
         )
         self._actions = None
         self._steps += 1
@@ -110,6 +139,9 @@ class MaglevSB3VecEnv(VecEnv):
                 info["terminal_observation"] = obs[i].copy()
                 obs[i] = self._reset_member(i).astype(np.float32)
             infos.append(info)
+        if self.base is not None and dones.any():
+            self.base.reset(dones)
+        self._obs = obs.copy()
         return obs, rewards.astype(np.float32), dones, infos
 
     def close(self) -> None:

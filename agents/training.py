@@ -6,7 +6,8 @@ A run folder holds everything needed to reuse and to reproduce the run:
   arguments, hyperparameters, seed, package versions);
 - ``tb/``: tensorboard logs; ``monitor.csv``: every training episode (VecMonitor);
 - ``checkpoints/``: periodic model checkpoints;
-- ``best_model.zip``: the best model by periodic evaluation on held-out seeds, and
+- ``best_model.zip``: the best model by periodic evaluation on held-out seeds (the same
+  crossings at every evaluation), and
   ``evaluations.npz``: the evaluation history;
 - ``final_model.zip`` (or ``interrupted_model.zip`` after Ctrl-C) and ``vecnormalize.pkl``, the
   observation normaliser to use with any of the models;
@@ -29,6 +30,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from .residual import check_residual
 from .sb3_vec_env import MaglevSB3VecEnv
 
 ALGOS = ("ppo", "sac", "td3")
@@ -47,6 +49,8 @@ RUN_KEYS = (
     "n_eval_episodes",
     "checkpoint_freq",
     "action_noise",
+    "base",
+    "residual_scale",
 )
 
 
@@ -87,14 +91,24 @@ def make_vec_env(
     seed: int,
     normalize: dict[str, Any] | None,
     training: bool = True,
+    base: str | None = None,
+    residual_scale: float = 1.0,
 ):
-    """MaglevSB3VecEnv -> VecMonitor -> VecNormalize (if ``normalize``)."""
+    """MaglevSB3VecEnv -> VecMonitor -> VecNormalize (if ``normalize``).
+
+    ``base``: the agent learns a residual on this controller (agents.residual).
+    """
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     if env_id not in ENV_IDS:
         raise ValueError(f"env_id must be one of {ENV_IDS}, got {env_id!r}")
     venv = MaglevSB3VecEnv(
-        num_envs=n_envs, on_bridge=env_id == "MaglevBridge-v0", **_ranges(env_kwargs)
+        num_envs=n_envs,
+        on_bridge=env_id == "MaglevBridge-v0",
+        base=base,
+        residual_scale=residual_scale,
+        reseed=None if training else seed,
+        **_ranges(env_kwargs),
     )
     venv.seed(seed)
     venv = VecMonitor(venv)
@@ -121,6 +135,9 @@ def resolve(args: TrainArgs) -> dict[str, Any]:
     total = args.total_timesteps or int(run.get("total_timesteps", 100_000))
     if n_envs < 1 or total < 1:
         raise ValueError("n_envs and total_timesteps must be >= 1")
+    base = run.get("base")
+    residual_scale = float(run.get("residual_scale", 1.0))
+    check_residual(base, residual_scale)
     return {
         "algo": args.algo,
         "env_id": args.env_id,
@@ -134,6 +151,8 @@ def resolve(args: TrainArgs) -> dict[str, Any]:
         "n_eval_episodes": int(run.get("n_eval_episodes", 2)),
         "checkpoint_freq": int(run.get("checkpoint_freq", run.get("eval_freq", 50_000))),
         "action_noise": run.get("action_noise"),
+        "base": base,
+        "residual_scale": residual_scale,
         "hyperparams": hp,
         "hyperparams_file": str(args.config or HYPERPARAMS_DIR / f"{args.algo}.yml"),
         "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
@@ -188,8 +207,9 @@ def train(args: TrainArgs) -> Path:
     (out / "config.yml").write_text(yaml.safe_dump(_plain(cfg), sort_keys=False))
     torch.set_num_threads(1)  # the physics batch and the small networks share two cores
 
+    residual = {"base": cfg["base"], "residual_scale": cfg["residual_scale"]}
     venv = make_vec_env(
-        cfg["env_id"], cfg["env_kwargs"], cfg["n_envs"], cfg["seed"], cfg["normalize"]
+        cfg["env_id"], cfg["env_kwargs"], cfg["n_envs"], cfg["seed"], cfg["normalize"], **residual
     )
     eval_env = make_vec_env(
         cfg["env_id"],
@@ -198,6 +218,7 @@ def train(args: TrainArgs) -> Path:
         cfg["seed"] + EVAL_SEED_OFFSET,
         cfg["normalize"],
         training=False,
+        **residual,
     )
     if cfg["normalize"]:
         eval_env.norm_reward = False

@@ -5,6 +5,7 @@ Commands (results go to ``--out``, default agents/tuned)::
     python -m agents.tuning skyhook   # grid over the SkyhookController gains
     python -m agents.tuning lqr       # grid over the LQR / LQG cost scaling
     python -m agents.tuning compare   # passive, skyhook, LQR, LQG on the report seeds
+    python -m agents.tuning frontier  # comfort against gap use of full-state LQR designs
 
 Each controller runs full crossings of two scenarios: ``bridge`` (MaglevBridge-v0 defaults:
 100 km/h, 20 m/s mean wind, empty vehicle) and ``ground`` (MaglevGround-v0 without wind). Every
@@ -97,7 +98,8 @@ def run_members(
     route (the physics does not stop at the band): the reference for a passive vehicle that
     leaves the band.
     """
-    kwargs = {**{**SCENARIOS, **EXTRA_SCENARIOS}[scenario], **(env_kwargs or {})}
+    # A scenario name outside the tables is a label; env_kwargs then say everything.
+    kwargs = {**{**SCENARIOS, **EXTRA_SCENARIOS}.get(scenario, {}), **(env_kwargs or {})}
     jobs = [(i, s) for i in range(len(factories)) for s in seeds]
     out: list[list[RunResult]] = [[] for _ in factories]
     per_chunk = max(1, MAX_MEMBERS // len(seeds)) * len(seeds)
@@ -407,6 +409,100 @@ def _lqr_env_kwargs(gains: dict[str, Any]) -> dict[str, Any]:
     return {"observation": "full"} if gains.get("kind") == "lqr" else {}
 
 
+# -- comfort / gap frontier ----------------------------------------------------------------------
+
+FRONTIER_GAP_SCALES = (0.01, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0, 30.0, 100.0)
+FRONTIER_FORCE_FRACTIONS = (0.3, 1.0)
+
+
+def frontier(out: Path, seeds: Sequence[int], quick: bool = False) -> int:
+    """Wk-RMS against the largest gap deviation for full-state LQR designs from soft to stiff.
+
+    What comfort the gap band allows at all: every design runs the whole crossing past the
+    band (the linear EMS model goes on where the real magnet would touch or drop), so each row
+    says how far the gaps must travel for its comfort. Full-state feedback and the reward's own
+    quadratic cost (``weighting="iso"``, no gap-envelope blending), with the integral gap action;
+    the gap weight is scaled across FRONTIER_GAP_SCALES, at the default force limit (0.3) and at
+    the static bogie load (1.0).
+    """
+    from dataclasses import replace
+
+    from .lqr import LQRController
+
+    scales = FRONTIER_GAP_SCALES[::4] if quick else FRONTIER_GAP_SCALES
+    scenarios = {
+        "bridge": {"on_bridge": True, "observation": "full"},
+        "ground": {"on_bridge": False, "wind_speed": 0.0, "observation": "full"},
+        "ground-wind": {"on_bridge": False, "observation": "full"},
+    }
+    rows: list[dict[str, Any]] = []
+    t0 = time.time()
+    for scenario, kw in scenarios.items():
+        for frac in FRONTIER_FORCE_FRACTIONS[:1] if quick else FRONTIER_FORCE_FRACTIONS:
+            env_kwargs = {**kw, "force_limit_fraction": frac}
+            ref = run_members([_passive], scenario, seeds, env_kwargs, stop_on_termination=False)[0]
+            ref_wk = float(np.mean([r.wk_rms for r in ref]))
+            if frac == FRONTIER_FORCE_FRACTIONS[0]:
+                rows.append(
+                    {"scenario": scenario, "force_limit_fraction": frac, "gap_scale": None}
+                    | summarise(ref)
+                    | {"wk_vs_passive": 1.0, "controller": "passive"}
+                )
+
+            def make(config: TaskConfig, gap_scale: float) -> Controller:
+                return LQRController(
+                    replace(config, observation="full"),
+                    gap_scale=gap_scale,
+                    effort_scale=1.0,
+                    int_scale=1.0,
+                    weighting="iso",
+                    ride_scales=None,
+                )
+
+            factories = [(lambda c, g=g: make(c, g)) for g in scales]
+            res = run_members(factories, scenario, seeds, env_kwargs, stop_on_termination=False)
+            for g, runs in zip(scales, res, strict=True):
+                summary = summarise(runs)
+                rows.append(
+                    {"scenario": scenario, "force_limit_fraction": frac, "gap_scale": g}
+                    | summary
+                    | {"wk_vs_passive": summary["wk_rms"] / ref_wk, "controller": "lqr-full"}
+                )
+        print(f"{scenario}: {time.time() - t0:.0f} s", file=sys.stderr)
+    out.mkdir(parents=True, exist_ok=True)
+    doc = {"seeds": list(seeds), "scenarios": scenarios, "rows": rows}
+    (out / "frontier.json").write_text(json.dumps(doc, indent=1))
+    keys = [
+        "scenario",
+        "controller",
+        "force_limit_fraction",
+        "gap_scale",
+        "wk_rms",
+        "wk_vs_passive",
+        "gap_max_mm",
+        "terminations",
+        "force_rms_kn",
+        "saturation",
+    ]
+    table = _markdown_table(rows, keys)
+    text = [
+        "# Comfort against gap use",
+        "",
+        f"`python -m agents.tuning frontier`: seeds {seeds[0]}..{seeds[-1]}, scenarios "
+        f"{scenarios} (100 km/h; bridge and ground-wind at the default 20 m/s mean wind). "
+        "Full-state LQR (agents.lqr.LQRController, the reward's cost with the Wk weighting, "
+        "gap integral, no blending) with the gap weight scaled by gap_scale, every run over "
+        "the whole crossing past the gap band; terminations: runs whose gap left the 10 mm band "
+        "at some point. wk_vs_passive: mean Wk-RMS / the passive one at the same scenario.",
+        "",
+        table,
+        "",
+    ]
+    (out / "frontier.md").write_text("\n".join(text))
+    print(table)
+    return 0
+
+
 # -- command line -----------------------------------------------------------------------------
 
 
@@ -422,7 +518,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m agents.tuning", description=__doc__.split("\n")[0]
     )
-    parser.add_argument("what", choices=["skyhook", "lqr", "compare"])
+    parser.add_argument("what", choices=["skyhook", "lqr", "compare", "frontier"])
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "tuned")
     parser.add_argument("--seeds", type=int, default=5, help="seeds per scenario")
     parser.add_argument("--seed0", type=int, default=None, help="first seed")
@@ -431,7 +527,7 @@ def main(argv: list[str] | None = None) -> int:
     seed0 = (
         args.seed0
         if args.seed0 is not None
-        else (REPORT_SEED0 if args.what == "compare" else TUNING_SEED0)
+        else (REPORT_SEED0 if args.what in ("compare", "frontier") else TUNING_SEED0)
     )
     seeds = list(range(seed0, seed0 + args.seeds))
     t0 = time.time()
@@ -447,6 +543,8 @@ def main(argv: list[str] | None = None) -> int:
             r, passive = sweep(sub, make_lqr, seeds, _lqr_env_kwargs(sub[0]))
             rows += r
         keys = list(grid[0])
+    elif args.what == "frontier":
+        return frontier(args.out, seeds, args.quick)
     else:
         return compare(args.out, seeds)
     meta = {

@@ -57,3 +57,16 @@ def test_ppo_runs_a_few_updates() -> None:
     assert model.num_timesteps >= 256
     action, _ = model.predict(venv.reset(), deterministic=True)
     assert action.shape == (2, 6) and np.all(np.isfinite(action))
+
+
+def test_reseed_repeats_the_same_crossings_at_every_reset() -> None:
+    venv = MaglevSB3VecEnv(num_envs=2, reseed=5, **KW)
+    first = [venv.reset()]
+    first += [venv.step(np.zeros((2, 6), dtype=np.float32))[0] for _ in range(3)]
+    again = [venv.reset()]
+    again += [venv.step(np.zeros((2, 6), dtype=np.float32))[0] for _ in range(3)]
+    np.testing.assert_array_equal(np.asarray(first), np.asarray(again))
+    plain = MaglevSB3VecEnv(num_envs=2, **KW)
+    plain.seed(5)
+    np.testing.assert_array_equal(plain.reset(), first[0])
+    assert not np.array_equal(plain.reset(), first[0])  # unseeded resets draw new crossings

@@ -1,0 +1,82 @@
+"""Residual policies: a learned correction on top of a classical base controller.
+
+The action applied to the vehicle is
+
+    a = clip(a_base(obs) + residual_scale * a_policy(obs), -1, 1)
+
+(residual policy learning, Silver et al. 2018, "Residual Policy Learning", arXiv:1812.06298;
+Johannink et al. 2019, "Residual Reinforcement Learning for Robot Control", ICRA). The base
+controller holds the gaps from the first training step, so the agent explores around a safe
+suspension instead of first having to learn not to hit the rail; with the policy's mean output
+near zero at initialisation (SB3 initialises the action layer with gain 0.01) the untrained agent
+is the base controller. The residual scale bounds how far the agent can move away from it.
+
+The base sees the same raw (unnormalised) observation as the environment returns; the policy
+sees it through VecNormalize as usual.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from maglev_env.task import TaskConfig
+
+from .controllers import Controller
+
+BASES = ("skyhook", "lqg")
+
+
+def make_base(name: str, config: TaskConfig) -> Controller:
+    """The base controller ``name`` (one of BASES, tuned defaults) for ``config``."""
+    if name == "skyhook":
+        from .skyhook import SkyhookController
+
+        return SkyhookController(config)
+    if name == "lqg":
+        from .lqr import LQGController
+
+        return LQGController(config)
+    raise ValueError(f"base must be one of {BASES}, got {name!r}")
+
+
+def check_residual(base: Any, residual_scale: Any) -> None:
+    """Validate a (base, residual_scale) pair of a run configuration."""
+    if base is not None and base not in BASES:
+        raise ValueError(f"base must be one of {BASES} or null, got {base!r}")
+    if not (isinstance(residual_scale, (int, float)) and 0.0 < residual_scale <= 2.0):
+        raise ValueError(f"residual_scale must be in (0, 2], got {residual_scale!r}")
+
+
+def combine(base_action: np.ndarray, policy_action: np.ndarray, scale: float) -> np.ndarray:
+    """The applied action: base plus the scaled policy output, clipped to the action space."""
+    total = np.asarray(base_action, dtype=np.float64) + scale * np.asarray(policy_action)
+    return np.clip(total, -1.0, 1.0).astype(np.float32)
+
+
+class ResidualController:
+    """A policy controller (e.g. :class:`agents.controllers.SB3Controller`) on top of a base.
+
+    Args:
+        policy: the learned correction.
+        base: the base controller (see :func:`make_base`).
+        residual_scale: factor on the policy's action, as in training.
+        name: label for benchmarks.
+    """
+
+    def __init__(
+        self, policy: Controller, base: Controller, residual_scale: float, name: str = "residual"
+    ) -> None:
+        check_residual(None, residual_scale)
+        self.policy, self.base = policy, base
+        self.residual_scale = float(residual_scale)
+        self.name = name
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """The combined action for one observation or a batch."""
+        return combine(self.base.act(obs), self.policy.act(obs), self.residual_scale)
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        self.base.reset(mask)
+        self.policy.reset(mask)

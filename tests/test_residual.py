@@ -1,0 +1,106 @@
+"""Residual policies: the base controller inside the SB3 adapter and in the benchmark."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+pytest.importorskip("stable_baselines3")
+
+from agents.benchmark import sb3_spec
+from agents.controllers import PassiveController
+from agents.residual import ResidualController, check_residual, combine, make_base
+from agents.sb3_vec_env import MaglevSB3VecEnv
+from agents.skyhook import SkyhookController
+from maglev_env.envs import MaglevBridgeVectorEnv
+from maglev_env.params import PaperBridgeParams
+from maglev_env.simulate import SimulationConfig
+
+SHORT = SimulationConfig(
+    approach_m=10.0, exit_m=10.0, bridge=PaperBridgeParams(side_span_m=10.0, main_span_m=20.0)
+)
+KW = {"on_bridge": False, "simulation": SHORT, "speed_kmh": 200.0, "wind_speed": 5.0}
+
+
+def test_combine_adds_scales_and_clips() -> None:
+    out = combine(np.array([0.5, -0.9, 0.2]), np.array([1.0, -1.0, 0.1]), 0.5)
+    np.testing.assert_allclose(out, [1.0, -1.0, 0.25], rtol=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("base", "scale", "match"),
+    [("pid", 1.0, "base must be one of"), ("skyhook", 0.0, "residual_scale"), (None, 3.0, "2]")],
+)
+def test_bad_residual_settings_are_refused(base: object, scale: float, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        check_residual(base, scale)
+    with pytest.raises(ValueError, match=match):
+        MaglevSB3VecEnv(num_envs=1, base=base, residual_scale=scale, **KW)  # type: ignore[arg-type]
+
+
+def test_zero_residual_reproduces_the_base_controller() -> None:
+    # The adapter with base="skyhook" and a zero agent action must drive the vehicles exactly
+    # as the skyhook controller does on the native vector env, across an autoreset.
+    n = 2
+    venv = MaglevSB3VecEnv(num_envs=n, base="skyhook", residual_scale=0.7, **KW)
+    venv.seed(11)
+    obs = venv.reset()
+    ref_env = MaglevBridgeVectorEnv(num_envs=n, **KW)
+    ref_obs, _ = ref_env.reset(seed=[11, 12])
+    sky = SkyhookController(ref_env.task.config)
+    np.testing.assert_allclose(obs, ref_obs, rtol=1e-6, atol=1e-7)
+    resets = 0
+    for _ in range(220):
+        a_ref = sky.act(ref_obs)
+        obs, rew, dones, infos = venv.step(np.zeros((n, 6), dtype=np.float32))
+        ref_obs, ref_rew, term, trunc, _ = ref_env.step(a_ref)
+        np.testing.assert_array_equal(dones, term | trunc)
+        if dones.any():
+            resets += 1
+            # The native env autoresets on the next step (NEXT_STEP); compare the final frame.
+            for i in np.flatnonzero(dones):
+                np.testing.assert_allclose(
+                    infos[i]["terminal_observation"], ref_obs[i], rtol=1e-5, atol=1e-6
+                )
+            break
+        np.testing.assert_allclose(rew, ref_rew, rtol=1e-5, atol=1e-7)
+        np.testing.assert_allclose(obs, ref_obs, rtol=1e-5, atol=1e-6)
+    assert resets == 1  # the short route ends within the loop
+
+
+def test_residual_controller_adds_the_policy_to_the_base() -> None:
+    venv = MaglevSB3VecEnv(num_envs=1, **KW)
+    cfg = venv.task.config
+    obs = venv.reset()
+
+    class Constant(PassiveController):
+        def act(self, obs: np.ndarray) -> np.ndarray:
+            return np.full((*np.asarray(obs).shape[:-1], 6), 0.4, dtype=np.float32)
+
+    base_a = make_base("skyhook", cfg)
+    base_b = make_base("skyhook", cfg)
+    ctrl = ResidualController(Constant(), base_a, 0.5)
+    np.testing.assert_allclose(ctrl.act(obs), np.clip(base_b.act(obs) + 0.2, -1, 1), rtol=1e-6)
+
+
+def test_benchmark_rebuilds_the_base_from_the_run_config(tmp_path: Path) -> None:
+    from stable_baselines3 import PPO
+
+    venv = MaglevSB3VecEnv(num_envs=1, base="skyhook", **KW)
+    PPO("MlpPolicy", venv, n_steps=32, batch_size=32, seed=0, device="cpu").save(
+        tmp_path / "final_model.zip"
+    )
+    (tmp_path / "config.yml").write_text(
+        yaml.safe_dump({"algo": "ppo", "env_kwargs": {}, "base": "skyhook", "residual_scale": 0.5})
+    )
+    spec = sb3_spec("res", tmp_path)
+    assert "residual x0.5 on skyhook" in spec.description
+    ctrl = spec.make(venv.task.config)
+    assert isinstance(ctrl, ResidualController) and ctrl.residual_scale == 0.5
+    assert isinstance(ctrl.base, SkyhookController)
+    (tmp_path / "config.yml").write_text(yaml.safe_dump({"algo": "ppo", "base": "mpc"}))
+    with pytest.raises(ValueError, match="base must be one of"):
+        sb3_spec("res", tmp_path)

@@ -1,0 +1,28 @@
+"""The recorded-sweep commands of agents.tuning (smoke-sized)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from agents.tuning import main
+
+
+def test_frontier_trades_gap_travel_for_comfort(tmp_path: Path) -> None:
+    assert main(["frontier", "--quick", "--seeds", "1", "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "frontier.json").read_text())
+    assert (tmp_path / "frontier.md").read_text().startswith("# Comfort against gap use")
+    ground = {r["gap_scale"]: r for r in doc["rows"] if r["scenario"] == "ground"}
+    assert ground[None]["controller"] == "passive" and ground[None]["wk_vs_passive"] == 1.0
+    soft, stiff = ground[min(k for k in ground if k)], ground[max(k for k in ground if k)]
+    # A soft gap weight isolates the cabin from the roughness and pays in gap travel.
+    assert soft["wk_rms"] < 0.8 * stiff["wk_rms"]
+    assert soft["gap_max_mm"] > stiff["gap_max_mm"]
+    assert {r["scenario"] for r in doc["rows"]} == {"bridge", "ground", "ground-wind"}
+
+
+def test_unknown_command_is_refused() -> None:
+    with pytest.raises(SystemExit):
+        main(["mpc"])

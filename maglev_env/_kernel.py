@@ -327,6 +327,151 @@ def sos_step(sos, state, x, out):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def task_post(  # pragma: no cover - compiled
+    u,
+    v,
+    v_start,
+    a,
+    n,
+    control_dt,
+    axes,
+    wk_sos,
+    wk_state,
+    wd_sos,
+    wd_state,
+    gap,
+    gap_rate,
+    inv_limits,
+    action,
+    weights,
+    control_steps,
+    max_control_steps,
+    geometry,
+    speed,
+    speed_kmh,
+    t,
+    bridge_scale,
+    plan,
+    low,
+    high,
+    scale,
+    history,
+    obs,
+    terms,
+    terminated,
+    truncated,
+    gap_max,
+):
+    """Everything SuspensionTask.step does after the physics, for a batch, in one call.
+
+    The same arithmetic as the numpy path of SuspensionTask.step / _frames (without sensor
+    noise): mean cabin accelerations over the control step, the Wk / Wd online filters, the
+    reward terms and the termination flags, then the observation frame gathered through
+    ``plan`` from the concatenated sources, clipped to the sensor ranges and scaled, pushed
+    into the history. ``axes`` = (HEAVE, SWAY, n_contacts); ``weights`` = (w_comfort, w_gap,
+    w_effort, comfort_ref^2, termination_cost); ``geometry`` = (x_start, x_end,
+    bridge_length, on_bridge). Updates ``control_steps``, the filter states and ``history``.
+    """
+    heave, sway, nc = axes[0], axes[1], axes[2]
+    w_comfort, w_gap, w_effort, ref2, term_cost = weights
+    x_start, x_end, length, on_bridge = geometry
+    n_b, n_hist, n_obs = history.shape
+    nv = v_start.shape[1]
+    npr = gap.shape[1]
+    n_gap = inv_limits.shape[0]
+    na = action.shape[1]
+    n_src = 2 * npr + 4 * nv + 2 * n + 3 + na
+    src = np.empty(n_src)
+    acc = np.empty(nv)
+    out = np.empty(1)
+    for b in range(n_b):
+        for k in range(nv):
+            acc[k] = (v[b, n + k] - v_start[b, k]) / control_dt
+        control_steps[b] += 1
+        # ISO 2631-1 filters (sos_step on one member).
+        _sos_one(wk_sos, wk_state, b, acc[heave], out)
+        a_wz = out[0]
+        _sos_one(wd_sos, wd_state, b, acc[sway], out)
+        a_wy = out[0]
+        big = 0.0
+        ratio2 = 0.0
+        gmax = 0.0
+        for j in range(n_gap):
+            r = gap[b, j] * inv_limits[j]
+            ratio2 += r * r
+            big = max(big, abs(r))
+            if j < nc:
+                gmax = max(gmax, abs(gap[b, j]))
+        gap_max[b] = gmax
+        term = big > 1.0
+        terminated[b] = term
+        truncated[b] = (control_steps[b] >= max_control_steps[b]) and not term
+        effort = 0.0
+        for j in range(na):
+            effort += action[b, j] * action[b, j]
+        remaining = max(max_control_steps[b] - control_steps[b], 0)
+        terms[b, 0] = -w_comfort * (a_wz * a_wz + a_wy * a_wy) / ref2
+        terms[b, 1] = -(w_gap / n_gap) * ratio2
+        terms[b, 2] = -(w_effort / na) * effort
+        terms[b, 3] = -term_cost * remaining * (1.0 if term else 0.0)
+        # Sources in the order of SuspensionTask._source_plan.
+        k = 0
+        for j in range(npr):
+            src[k] = gap[b, j]
+            k += 1
+        for j in range(npr):
+            src[k] = gap_rate[b, j]
+            k += 1
+        for j in range(nv):
+            src[k] = u[b, n + j]
+            k += 1
+        for j in range(nv):
+            src[k] = v[b, n + j]
+            k += 1
+        for j in range(nv):
+            src[k] = a[b, n + j]
+            k += 1
+        for j in range(nv):
+            src[k] = acc[j]
+            k += 1
+        for j in range(n):
+            src[k] = u[b, j] * bridge_scale[j]
+            k += 1
+        for j in range(n):
+            src[k] = v[b, j] * bridge_scale[j]
+            k += 1
+        x = x_start + speed[b] * t[b]
+        src[k] = speed_kmh[b]
+        src[k + 1] = 1.0 if (x >= 0.0 and x <= length and on_bridge > 0.5) else 0.0
+        src[k + 2] = min(max((x - x_start) / (x_end - x_start), 0.0), 1.0)
+        k += 3
+        for j in range(na):
+            src[k] = action[b, j]
+            k += 1
+        for h in range(n_hist - 1):
+            for j in range(n_obs):
+                history[b, h, j] = history[b, h + 1, j]
+        for j in range(n_obs):
+            value = min(max(src[plan[j]], low[j]), high[j])
+            history[b, n_hist - 1, j] = value / scale[j]
+        for h in range(n_hist):
+            for j in range(n_obs):
+                obs[b, h * n_obs + j] = history[b, h, j]
+
+
+@njit(cache=True)
+def _sos_one(sos, state, b, x, out):  # pragma: no cover - compiled
+    """Member ``b`` of sos_step."""
+    w = x
+    for s in range(sos.shape[0]):
+        y = sos[s, 0] * w + state[s, 0, b]
+        state[s, 0, b] = sos[s, 1] * w - sos[s, 4] * y + state[s, 1, b]
+        state[s, 1, b] = sos[s, 2] * w - sos[s, 5] * y
+        w = y
+    out[0] = w
+
+
+@njit(cache=True)
 def run_recorded(  # pragma: no cover - compiled
     n_steps,
     dt,

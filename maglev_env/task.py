@@ -227,6 +227,10 @@ class SuspensionTask:
         self.control_steps = np.zeros(batch_size, dtype=np.int64)
         self.max_control_steps = np.zeros(batch_size, dtype=np.int64)
         self._build_layout()
+        self._post_static: tuple[FloatArray, FloatArray, FloatArray] | None = None
+        # The compiled post-physics step (rewards, observation) where the engine has numba;
+        # False keeps the numpy path, its reference.
+        self.use_kernel = True
         self.history = np.zeros((batch_size, cfg.history, self.obs_size))
         n = self.engine.system.n_bridge
         if n:
@@ -413,9 +417,11 @@ class SuspensionTask:
         forces = self.control_forces(action)
         v_start = engine.state.v[:, n:].copy()
         inp = engine.step_many(forces, self.n_sub)
+        self.prev_action = action
+        if self.use_kernel and engine.use_kernel and self.config.sensor_noise_std == 0.0:
+            return self._post_kernel(inp, v_start, action)
         members = np.arange(self.batch)
         mean_acc = (engine.state.v[:, n:] - v_start) / self.config.control_dt
-        self.prev_action = action
         self.control_steps += 1
 
         cfg = self.config
@@ -438,6 +444,80 @@ class SuspensionTask:
         self.history = np.concatenate([self.history[:, 1:], frames[:, None, :]], axis=1)
         obs = self.history.reshape(self.batch, -1).copy()
         return obs, terms, terminated, truncated
+
+    def _post_kernel(
+        self, inp: dict[str, FloatArray], v_start: FloatArray, action: FloatArray
+    ) -> tuple[FloatArray, dict[str, FloatArray], FloatArray, FloatArray]:
+        """The rest of :meth:`step` in one compiled call (the same arithmetic, no noise)."""
+        from . import _kernel
+
+        engine, cfg, b = self.engine, self.config, self.batch
+        if self._post_static is None:
+            self._post_static = (
+                np.array([HEAVE, SWAY, self.nc], dtype=np.int64),
+                np.array(
+                    [
+                        cfg.w_comfort,
+                        cfg.w_gap,
+                        cfg.w_effort,
+                        cfg.comfort_ref_m_s2**2,
+                        cfg.termination_cost,
+                    ]
+                ),
+                np.array(
+                    [
+                        engine.x_start,
+                        engine.x_end,
+                        engine.bridge_length,
+                        1.0 if engine.on_bridge else 0.0,
+                    ]
+                ),
+            )
+        axes, weights, geometry = self._post_static
+        st = engine.state
+        n_gap = self._inv_limits.size
+        obs = np.empty((b, self.history.shape[1] * self.obs_size))
+        terms = np.empty((b, 4))
+        terminated = np.empty(b, dtype=np.bool_)
+        truncated = np.empty(b, dtype=np.bool_)
+        gap = np.ascontiguousarray(inp["gap"])
+        _kernel.task_post(
+            st.u,
+            st.v,
+            v_start,
+            st.a,
+            engine.system.n_bridge,
+            cfg.control_dt,
+            axes,
+            self.wk.sos,
+            self.wk.state,
+            self.wd.sos,
+            self.wd.state,
+            gap,
+            np.ascontiguousarray(inp["gap_rate"]),
+            self._inv_limits[:n_gap],
+            np.ascontiguousarray(action, dtype=np.float64),
+            weights,
+            self.control_steps,
+            self.max_control_steps,
+            geometry,
+            engine.speed,
+            engine.speed_kmh,
+            engine.t,
+            self._bridge_scale,
+            self._plan,
+            self._low,
+            self._high,
+            self._scale,
+            self.history,
+            obs,
+            terms,
+            terminated,
+            truncated,
+            self.last_gap_max,
+        )
+        names = ("reward_comfort", "reward_gap", "reward_effort", "reward_termination")
+        return obs, {k: terms[:, i] for i, k in enumerate(names)}, terminated, truncated
 
     def _weighted(self, mean_acc: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Wk-weighted vertical and Wd-weighted lateral cabin acceleration (online filters)."""

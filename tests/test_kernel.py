@@ -78,3 +78,40 @@ def test_recorded_crossing_equals_numpy_crossing(case: str) -> None:
         assert dmf_fast is None
     else:
         assert dmf_fast == pytest.approx(dmf_ref, rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"on_bridge": True, "history": 3},
+        {"on_bridge": True, "control": "heave+guidance", "observation": "full", "wind_speed": 10.0},
+        {"on_bridge": False, "wind_speed": 25.0},
+    ],
+)
+def test_compiled_task_step_equals_numpy_task_step(kwargs: dict) -> None:
+    from maglev_env.task import SuspensionTask, TaskConfig
+
+    config = TaskConfig(**kwargs)
+    tasks = [SuspensionTask(config, batch_size=2) for _ in range(2)]
+    ref, fast = tasks
+    ref.use_kernel = False
+    rngs = [[np.random.default_rng(s) for s in (3, 4)] for _ in range(2)]
+    for task, gens in zip(tasks, rngs, strict=True):
+        for i in range(2):
+            task.reset_member(i, gens[i], {"speed_kmh": 140.0 - 40.0 * i})
+    rng = np.random.default_rng(9)
+    for _ in range(400):
+        action = rng.uniform(-1.2, 1.2, (2, config.n_actions))
+        out_ref = ref.step(action, rngs[0], np.ones(2, bool))
+        out_fast = fast.step(action, rngs[1], np.ones(2, bool))
+        np.testing.assert_allclose(out_fast[0], out_ref[0], rtol=1e-12, atol=1e-12)
+        assert out_fast[1].keys() == out_ref[1].keys()
+        for key in out_ref[1]:
+            np.testing.assert_allclose(out_fast[1][key], out_ref[1][key], rtol=1e-12, atol=1e-15)
+        np.testing.assert_array_equal(out_fast[2], out_ref[2])
+        np.testing.assert_array_equal(out_fast[3], out_ref[3])
+        np.testing.assert_allclose(fast.last_gap_max, ref.last_gap_max, rtol=1e-12)
+        np.testing.assert_array_equal(fast.control_steps, ref.control_steps)
+        if out_ref[2].any():
+            break
+    assert np.abs(out_ref[1]["reward_comfort"]).max() > 0

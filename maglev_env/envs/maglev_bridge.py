@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -29,7 +30,8 @@ def _check_action(action: Any, shape: tuple[int, ...]) -> FloatArray:
     a = np.asarray(action, dtype=np.float64)
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
+    # The sum is NaN or infinite if any entry is (or if they overflow, also not an action).
+    if not math.isfinite(a.sum()):
         raise ValueError("action must be finite (got NaN or infinity)")
     return a
 
@@ -175,6 +177,7 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
         )
         n = self.task.n_actions
         self.action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
+        self._action_shape = (n,)
         self._needs_reset = True
         self._renderer = None
 
@@ -197,10 +200,16 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (and after an episode ends)")
-        a = _check_action(action, self.action_space.shape)[None, :]
+        a = _check_action(action, self._action_shape)[None, :]
         obs, terms, terminated, truncated, gap_max = self._step_task(a)
-        info = {k: float(v[0]) for k, v in _info(self.task, terms, gap_max).items()}
-        reward = float(sum(info[k] for k in REWARD_TERMS))
+        e = self.task.engine
+        info = {k: float(terms[k][0]) for k in REWARD_TERMS}
+        reward = sum(info.values())
+        info["gap_deviation_max"] = float(gap_max[0])
+        info["speed_kmh"] = float(e.speed_kmh[0])
+        info["wind_speed"] = float(e.wind_speed[0])
+        info["load"] = float(e.load[0])
+        info["x_vehicle"] = float(e.x_start + e.speed[0] * e.t[0])
         done_term, done_trunc = bool(terminated[0]), bool(truncated[0])
         self._needs_reset = done_term or done_trunc
         if self._renderer is not None:

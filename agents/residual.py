@@ -17,6 +17,7 @@ sees it through VecNormalize as usual.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -29,16 +30,39 @@ BASES = ("skyhook", "lqg")
 
 
 def make_base(name: str, config: TaskConfig) -> Controller:
-    """The base controller ``name`` (one of BASES, tuned defaults) for ``config``."""
+    """The base controller ``name`` (one of BASES, tuned defaults) for ``config``.
+
+    With stacked observations (``history > 1``) the base reads the newest frame only.
+    """
+    frame_config = replace(config, history=1)
+    base: Controller
     if name == "skyhook":
         from .skyhook import SkyhookController
 
-        return SkyhookController(config)
-    if name == "lqg":
+        base = SkyhookController(frame_config)
+    elif name == "lqg":
         from .lqr import LQGController
 
-        return LQGController(config)
-    raise ValueError(f"base must be one of {BASES}, got {name!r}")
+        base = LQGController(frame_config)
+    else:
+        raise ValueError(f"base must be one of {BASES}, got {name!r}")
+    return base if config.history == 1 else _NewestFrame(base, config.history)
+
+
+class _NewestFrame:
+    """A history-1 controller on stacked observations: it sees the newest frame."""
+
+    def __init__(self, controller: Controller, history: int) -> None:
+        self.controller, self.history = controller, history
+        self.name = controller.name
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs)
+        frame = obs.shape[-1] // self.history
+        return self.controller.act(obs[..., -frame:])
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        self.controller.reset(mask)
 
 
 def check_residual(base: Any, residual_scale: Any) -> None:

@@ -17,17 +17,26 @@ import numpy as np
 try:  # pragma: no cover - depends on the installation
     if os.environ.get("MAGLEV_ENV_NO_NUMBA"):
         raise ImportError("disabled by MAGLEV_ENV_NO_NUMBA")
-    from numba import njit
+    from numba import get_num_threads, njit, prange
 
     AVAILABLE = True
 except ImportError:  # pragma: no cover
     AVAILABLE = False
+    prange = range
 
     def njit(*args, **kwargs):  # type: ignore[no-redef]
         def wrap(f):
             return f
 
         return wrap
+
+    def get_num_threads() -> int:  # type: ignore[misc]
+        return 1
+
+
+# Batches at least this large run on numba's threads (control_step_parallel): below it the
+# cost of starting the parallel region outweighs the work it shares.
+PARALLEL_MIN_BATCH = 8
 
 
 @njit(cache=True)
@@ -63,7 +72,9 @@ def _solve_small(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cove
 
 
 @njit(cache=True)
-def control_step(  # pragma: no cover - compiled
+def _advance_range(  # pragma: no cover - compiled
+    b_lo,
+    b_hi,
     n_sub,
     dt,
     coef,
@@ -112,7 +123,7 @@ def control_step(  # pragma: no cover - compiled
     out_gap,
     out_gap_rate,
 ):
-    """Advance every member ``n_sub`` physics steps under the held ``control`` forces.
+    """Advance members ``b_lo .. b_hi - 1`` ``n_sub`` physics steps under held ``control``.
 
     Arrays are those of the engine and its CoupledSystem (same names, batch first). State
     ``u, v, a``, clocks ``t`` and counters ``steps`` are updated in place; ``out_*`` receive
@@ -121,7 +132,7 @@ def control_step(  # pragma: no cover - compiled
     magnet, as ``CrossingEngine.gap_signals``).
     """
     a0, a1, a2, a3, a4, a5, a6, a7 = coef
-    n_b, n_dof = u.shape
+    n_dof = u.shape[1]
     npr = kp.shape[1]
     nc = npr // 2
     nv = mass_v.shape[1]
@@ -145,12 +156,14 @@ def control_step(  # pragma: no cover - compiled
     rhs_g = np.zeros(n)
     yl = np.zeros(n)
     phi_l = np.zeros((npr, n))
+    wphi = np.zeros((npr, n))
+    s_mat = np.zeros((n, n))
     q = np.zeros((npr, npr))
     cap = np.zeros((npr, npr))
     rhs_s = np.zeros(npr)
     tmp = np.zeros(npr)
     phix = np.zeros(npr)
-    for b in range(n_b):
+    for b in range(b_lo, b_hi):
         for _ in range(n_sub):
             tn = t[b] + dt
             x = x_start + speed[b] * tn
@@ -243,6 +256,30 @@ def control_step(  # pragma: no cover - compiled
                         acc += phi[k, i] * tmp[k]
                     rhs_g[i] = acc
                     yl[i] = acc / lam[b, i]
+            if n > 0 and n < npr:
+                # Fewer modes than primary elements: the n x n matrix diag(lam) + Phi^T W Phi
+                # that the Woodbury form inverts through npr x npr is cheaper to solve directly.
+                for k in range(npr):
+                    for j in range(n):
+                        acc = 0.0
+                        for kk in range(npr):
+                            acc += wm[b, k, kk] * phi[kk, j]
+                        wphi[k, j] = acc
+                for i in range(n):
+                    for j in range(n):
+                        acc = lam[b, i] if i == j else 0.0
+                        for k in range(npr):
+                            acc += phi[k, i] * wphi[k, j]
+                        s_mat[i, j] = acc
+                sol_g = _solve_small(s_mat, rhs_g)
+                for i in range(n):
+                    u_new[i] = sol_g[i]
+                for k in range(npr):
+                    acc = 0.0
+                    for i in range(n):
+                        acc += phi[k, i] * u_new[i]
+                    phix[k] = acc
+            elif n > 0:
                 for k in range(npr):
                     for i in range(n):
                         phi_l[k, i] = phi[k, i] / lam[b, i]
@@ -310,6 +347,228 @@ def control_step(  # pragma: no cover - compiled
                 rel_v -= phi[k, i] * v[b, i]
             out_gap[b, k] = irr[k] - rel
             out_gap_rate[b, k] = rate[k] - rel_v
+
+
+@njit(cache=True)
+def control_step(  # pragma: no cover - compiled
+    n_sub,
+    dt,
+    coef,
+    t,
+    steps,
+    speed,
+    wind_speed,
+    x_start,
+    contact_x,
+    table,
+    grid_scale,
+    rough_vals,
+    rough_slopes,
+    rough_x0,
+    rough_dx,
+    rails,
+    wind_u,
+    wind_dt,
+    yaw_deg,
+    yaw_coeff,
+    half_rho,
+    aero_map,
+    bridge_force,
+    kp,
+    cp,
+    cr,
+    use_rate,
+    static_load,
+    e_map,
+    mass_v,
+    damp_v,
+    lam,
+    damp_g,
+    p,
+    pt,
+    wm,
+    a_vv_inv,
+    control,
+    u,
+    v,
+    a,
+    out_phi,
+    out_irr,
+    out_rate,
+    out_wind,
+    out_gap,
+    out_gap_rate,
+):
+    """Advance every member ``n_sub`` physics steps under the held ``control`` forces.
+
+    Arrays are those of the engine and its CoupledSystem (same names, batch first). State
+    ``u, v, a``, clocks ``t`` and counters ``steps`` are updated in place; ``out_*`` receive
+    the inputs at the final time (contact shapes, irregularity, its rate, wind at the vehicle)
+    and the gap deviation and gap rate per primary element (guideway + irregularity minus
+    magnet, as ``CrossingEngine.gap_signals``).
+    """
+    _advance_range(
+        0,
+        u.shape[0],
+        n_sub,
+        dt,
+        coef,
+        t,
+        steps,
+        speed,
+        wind_speed,
+        x_start,
+        contact_x,
+        table,
+        grid_scale,
+        rough_vals,
+        rough_slopes,
+        rough_x0,
+        rough_dx,
+        rails,
+        wind_u,
+        wind_dt,
+        yaw_deg,
+        yaw_coeff,
+        half_rho,
+        aero_map,
+        bridge_force,
+        kp,
+        cp,
+        cr,
+        use_rate,
+        static_load,
+        e_map,
+        mass_v,
+        damp_v,
+        lam,
+        damp_g,
+        p,
+        pt,
+        wm,
+        a_vv_inv,
+        control,
+        u,
+        v,
+        a,
+        out_phi,
+        out_irr,
+        out_rate,
+        out_wind,
+        out_gap,
+        out_gap_rate,
+    )
+
+
+@njit(cache=True, parallel=True)
+def control_step_parallel(  # pragma: no cover - compiled
+    n_chunks,
+    n_sub,
+    dt,
+    coef,
+    t,
+    steps,
+    speed,
+    wind_speed,
+    x_start,
+    contact_x,
+    table,
+    grid_scale,
+    rough_vals,
+    rough_slopes,
+    rough_x0,
+    rough_dx,
+    rails,
+    wind_u,
+    wind_dt,
+    yaw_deg,
+    yaw_coeff,
+    half_rho,
+    aero_map,
+    bridge_force,
+    kp,
+    cp,
+    cr,
+    use_rate,
+    static_load,
+    e_map,
+    mass_v,
+    damp_v,
+    lam,
+    damp_g,
+    p,
+    pt,
+    wm,
+    a_vv_inv,
+    control,
+    u,
+    v,
+    a,
+    out_phi,
+    out_irr,
+    out_rate,
+    out_wind,
+    out_gap,
+    out_gap_rate,
+):
+    """:func:`control_step` with the members split into ``n_chunks`` run on numba's threads.
+
+    Members are independent, so each chunk is the serial loop on its own scratch space; the
+    result is the same to the bit.
+    """
+    n_b = u.shape[0]
+    for c in prange(n_chunks):
+        _advance_range(
+            c * n_b // n_chunks,
+            (c + 1) * n_b // n_chunks,
+            n_sub,
+            dt,
+            coef,
+            t,
+            steps,
+            speed,
+            wind_speed,
+            x_start,
+            contact_x,
+            table,
+            grid_scale,
+            rough_vals,
+            rough_slopes,
+            rough_x0,
+            rough_dx,
+            rails,
+            wind_u,
+            wind_dt,
+            yaw_deg,
+            yaw_coeff,
+            half_rho,
+            aero_map,
+            bridge_force,
+            kp,
+            cp,
+            cr,
+            use_rate,
+            static_load,
+            e_map,
+            mass_v,
+            damp_v,
+            lam,
+            damp_g,
+            p,
+            pt,
+            wm,
+            a_vv_inv,
+            control,
+            u,
+            v,
+            a,
+            out_phi,
+            out_irr,
+            out_rate,
+            out_wind,
+            out_gap,
+            out_gap_rate,
+        )
 
 
 @njit(cache=True)

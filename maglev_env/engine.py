@@ -14,6 +14,7 @@ tables, the roughness profile (Eq. 11) and the mode shapes, for the whole batch 
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -391,7 +392,12 @@ class CrossingEngine:
         out_wind = np.empty(b)
         out_gap = np.empty((b, npr))
         out_gap_rate = np.empty((b, npr))
-        _kernel.control_step(
+        threads = _kernel.get_num_threads()
+        if b >= _kernel.PARALLEL_MIN_BATCH and threads > 1:
+            step = functools.partial(_kernel.control_step_parallel, min(b, 4 * threads))
+        else:
+            step = _kernel.control_step
+        step(
             n_sub,
             *self._kernel_args(control),
             out_phi,

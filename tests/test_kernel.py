@@ -115,3 +115,32 @@ def test_compiled_task_step_equals_numpy_task_step(kwargs: dict) -> None:
         if out_ref[2].any():
             break
     assert np.abs(out_ref[1]["reward_comfort"]).max() > 0
+
+
+def test_parallel_kernel_equals_serial_kernel_to_the_bit() -> None:
+    from maglev_env import _kernel
+
+    engines = [CrossingEngine(SimulationConfig(), True, batch_size=9) for _ in range(2)]
+    for engine in engines:
+        for i in range(9):
+            engine.reset_member(i, 60.0 + 10.0 * i, 3.0 * i, 0.1 * i, np.random.default_rng(i))
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        control = rng.uniform(-5e3, 5e3, (9, 12))
+        outs = []
+        for k, engine in enumerate(engines):
+            b, n, npr = 9, engine.system.n_bridge, engine.system.n_primary
+            out = [np.empty((b, npr, n))] + [np.empty((b, npr)) for _ in range(2)]
+            out += [np.empty(b), np.empty((b, npr)), np.empty((b, npr))]
+            args = (5, *engine._kernel_args(control), *out)
+            if k == 0:
+                _kernel.control_step(*args)
+            else:
+                _kernel.control_step_parallel(4, *args)
+            outs.append(out)
+        for x, y in zip(*outs, strict=True):
+            np.testing.assert_array_equal(x, y)
+    ref, par = engines
+    np.testing.assert_array_equal(par.state.u, ref.state.u)
+    np.testing.assert_array_equal(par.state.a, ref.state.a)
+    assert np.abs(ref.state.u).max() > 0

@@ -104,3 +104,18 @@ def test_benchmark_rebuilds_the_base_from_the_run_config(tmp_path: Path) -> None
     (tmp_path / "config.yml").write_text(yaml.safe_dump({"algo": "ppo", "base": "mpc"}))
     with pytest.raises(ValueError, match="base must be one of"):
         sb3_spec("res", tmp_path)
+
+
+def test_base_reads_the_newest_frame_of_stacked_observations() -> None:
+    stacked = MaglevSB3VecEnv(num_envs=1, base="skyhook", history=3, **KW)
+    stacked.seed(2)
+    obs = stacked.reset()
+    ref_env = MaglevBridgeVectorEnv(num_envs=1, **KW)
+    ref_obs, _ = ref_env.reset(seed=[2])
+    sky = SkyhookController(ref_env.task.config)
+    frame = ref_obs.shape[1]
+    assert obs.shape[1] == 3 * frame
+    for _ in range(50):
+        obs, *_ = stacked.step(np.zeros((1, 6), dtype=np.float32))
+        ref_obs, *_ = ref_env.step(sky.act(ref_obs))
+        np.testing.assert_allclose(obs[:, -frame:], ref_obs, rtol=1e-5, atol=1e-6)

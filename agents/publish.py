@@ -1,0 +1,90 @@
+"""Copy a train.py run folder into a small, committable pretrained-policy folder and benchmark it.
+
+    python -m agents.publish runs/NAME agents/pretrained/NAME [--episodes 8] [--overwrite]
+
+Kept: ``config.yml`` (command, seed, hyperparameters, versions), the selected model
+(``best_model.zip``, else ``final_model.zip``), ``vecnormalize.pkl``, ``evaluations.npz``,
+``monitor.csv``, ``training.json`` and ``learning_curve.png``; left out: checkpoints and
+tensorboard logs. Then the benchmark (agents.benchmark, held-out seeds from 1,000,000) of the
+published policy against passive, skyhook and LQR on the default scenarios goes to
+``DEST/benchmark`` (its results.md records the command).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from .benchmark import DEFAULT_SCENARIOS, DEFAULT_SEED, MODEL_FILES
+
+KEEP = (
+    "config.yml",
+    "vecnormalize.pkl",
+    "evaluations.npz",
+    "monitor.csv",
+    "training.json",
+    "learning_curve.png",
+)
+
+
+def publish(run: Path, dest: Path, overwrite: bool = False) -> Path:
+    """Copy the files of ``run`` listed in the module docstring to ``dest``; returns the model."""
+    if not (run / "config.yml").is_file():
+        raise FileNotFoundError(f"{run} is not a train.py run folder (no config.yml)")
+    model = next((run / f for f in MODEL_FILES[:2] if (run / f).is_file()), None)
+    if model is None:
+        raise FileNotFoundError(f"{run} holds neither {MODEL_FILES[0]} nor {MODEL_FILES[1]}")
+    if dest.exists() and any(dest.iterdir()):
+        if not overwrite:
+            raise FileExistsError(f"{dest} exists and is not empty; pass --overwrite to replace it")
+        shutil.rmtree(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(model, dest / model.name)
+    for name in KEEP:
+        if (run / name).is_file():
+            shutil.copy2(run / name, dest / name)
+    return dest / model.name
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m agents.publish", description=__doc__.split("\n")[0])
+    p.add_argument("run", type=Path, help="train.py run folder")
+    p.add_argument("dest", type=Path, help="destination, e.g. agents/pretrained/ppo_bridge")
+    p.add_argument("--episodes", type=int, default=8, help="benchmark episodes per scenario")
+    p.add_argument("--scenarios", default=DEFAULT_SCENARIOS)
+    p.add_argument("--name", default=None, help="controller label (default: the algorithm)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing destination")
+    args = p.parse_args(argv)
+    if args.episodes < 1:
+        p.error("--episodes must be >= 1")
+    try:
+        publish(args.run, args.dest, args.overwrite)
+    except (FileNotFoundError, FileExistsError) as exc:
+        print(f"agents.publish: error: {exc}", file=sys.stderr)
+        return 2
+    import yaml
+
+    from .benchmark import main as benchmark_main
+
+    name = args.name or str(yaml.safe_load((args.dest / "config.yml").read_text())["algo"])
+    bench_args = [
+        "--controllers",
+        f"passive,skyhook,lqr,{name}={args.dest}",
+        "--scenarios",
+        args.scenarios,
+        "--episodes",
+        str(args.episodes),
+        "--seed",
+        str(DEFAULT_SEED),
+        "--out",
+        str(args.dest / "benchmark"),
+        "--overwrite",
+    ]
+    return benchmark_main(bench_args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,46 @@
+"""agents.publish: a run folder becomes a small pretrained-policy folder with its benchmark."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+pytest.importorskip("stable_baselines3")
+
+from agents.publish import main
+from agents.sb3_vec_env import MaglevSB3VecEnv
+
+
+def _run_folder(path: Path) -> Path:
+    from stable_baselines3 import PPO
+
+    path.mkdir()
+    venv = MaglevSB3VecEnv(num_envs=1, on_bridge=False, wind_speed=0.0)
+    PPO("MlpPolicy", venv, n_steps=32, batch_size=32, seed=0, device="cpu").save(
+        path / "best_model.zip"
+    )
+    (path / "config.yml").write_text(yaml.safe_dump({"algo": "ppo", "seed": 0, "env_kwargs": {}}))
+    (path / "checkpoints").mkdir()
+    (path / "checkpoints" / "ppo_1_steps.zip").write_bytes(b"x")
+    return path
+
+
+def test_publish_copies_the_policy_and_benchmarks_it(tmp_path: Path) -> None:
+    run = _run_folder(tmp_path / "run")
+    dest = tmp_path / "pretrained" / "ppo_test"
+    args = [str(run), str(dest), "--episodes", "1", "--scenarios", "ground:200:0"]
+    assert main(args) == 0
+    assert (dest / "best_model.zip").is_file() and (dest / "config.yml").is_file()
+    assert not (dest / "checkpoints").exists()
+    rows = json.loads((dest / "benchmark" / "results.json").read_text())["rows"]
+    assert {r["controller"] for r in rows} == {"passive", "skyhook", "lqr", "ppo"}
+    # The destination is never replaced without --overwrite.
+    assert main(args) == 2
+    assert main([*args, "--overwrite"]) == 0
+
+
+def test_publish_refuses_a_folder_without_a_run(tmp_path: Path) -> None:
+    assert main([str(tmp_path), str(tmp_path / "out")]) == 2

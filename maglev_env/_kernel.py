@@ -34,9 +34,11 @@ except ImportError:  # pragma: no cover
         return 1
 
 
-# Batches at least this large run on numba's threads (control_step_parallel): below it the
-# cost of starting the parallel region outweighs the work it shares.
-PARALLEL_MIN_BATCH = 8
+# Batches at least this large run on numba's threads (control_step_parallel, NUMBA_NUM_THREADS
+# of them). Smaller ones stay serial: their parallel regions are short (8 members: ~60 us), and
+# on a busy machine (two trainings on two cores) a region waits for a descheduled thread, which
+# made such steps an order of magnitude slower.
+PARALLEL_MIN_BATCH = 64
 
 
 @njit(cache=True)

@@ -40,6 +40,7 @@ FloatArray = np.ndarray
 Range = float | tuple[float, float]
 
 CONTROL_MODES = ("heave", "heave+guidance")
+REWARD_NAMES = ("reward_comfort", "reward_gap", "reward_effort", "reward_termination")
 OBSERVATION_MODES = ("sensors", "full")
 
 # Observation channels: (scale that brings the channel to order one, measuring range in the
@@ -227,7 +228,7 @@ class SuspensionTask:
         self.control_steps = np.zeros(batch_size, dtype=np.int64)
         self.max_control_steps = np.zeros(batch_size, dtype=np.int64)
         self._build_layout()
-        self._post_static: tuple[FloatArray, FloatArray, FloatArray] | None = None
+        self._kernel_static: tuple | None = None
         # The compiled post-physics step (rewards, observation) where the engine has numba;
         # False keeps the numpy path, its reference.
         self.use_kernel = True
@@ -412,14 +413,14 @@ class SuspensionTask:
         discarded by the caller, which resets them.
         """
         engine = self.engine
+        if self.use_kernel and engine.use_kernel and self.config.sensor_noise_std == 0.0:
+            return self._step_kernel(action)
         n = engine.system.n_bridge
         action = np.clip(action, -1.0, 1.0)
         forces = self.control_forces(action)
         v_start = engine.state.v[:, n:].copy()
         inp = engine.step_many(forces, self.n_sub)
         self.prev_action = action
-        if self.use_kernel and engine.use_kernel and self.config.sensor_noise_std == 0.0:
-            return self._post_kernel(inp, v_start, action)
         members = np.arange(self.batch)
         mean_acc = (engine.state.v[:, n:] - v_start) / self.config.control_dt
         self.control_steps += 1
@@ -445,65 +446,63 @@ class SuspensionTask:
         obs = self.history.reshape(self.batch, -1).copy()
         return obs, terms, terminated, truncated
 
-    def _post_kernel(
-        self, inp: dict[str, FloatArray], v_start: FloatArray, action: FloatArray
+    def _step_kernel(
+        self, action: FloatArray
     ) -> tuple[FloatArray, dict[str, FloatArray], FloatArray, FloatArray]:
-        """The rest of :meth:`step` in one compiled call (the same arithmetic, no noise)."""
+        """:meth:`step` in one compiled call (the same arithmetic as the numpy path, no noise):
+        actions to forces, the Newmark substeps, then rewards, terminations and observation."""
         from . import _kernel
 
         engine, cfg, b = self.engine, self.config, self.batch
-        if self._post_static is None:
-            self._post_static = (
-                np.array([HEAVE, SWAY, self.nc], dtype=np.int64),
-                np.array(
-                    [
-                        cfg.w_comfort,
-                        cfg.w_gap,
-                        cfg.w_effort,
-                        cfg.comfort_ref_m_s2**2,
-                        cfg.termination_cost,
-                    ]
-                ),
-                np.array(
-                    [
-                        engine.x_start,
-                        engine.x_end,
-                        engine.bridge_length,
-                        1.0 if engine.on_bridge else 0.0,
-                    ]
-                ),
+        sysm = engine.system
+        if self._kernel_static is None:
+            npr, n, nv = sysm.n_primary, sysm.n_bridge, sysm.n_vehicle
+            scratch = (
+                np.empty((b, npr)),  # control forces
+                np.empty((b, nv)),  # vehicle velocities at the start of the step
+                np.empty((b, npr, n)),  # contact shapes, irregularity, its rate, wind, gap, rate
+                np.empty((b, npr)),
+                np.empty((b, npr)),
+                np.empty(b),
+                np.empty((b, npr)),
+                np.empty((b, npr)),
             )
-        axes, weights, geometry = self._post_static
-        st = engine.state
-        n_gap = self._inv_limits.size
+            weights = [cfg.w_comfort, cfg.w_gap, cfg.w_effort, cfg.comfort_ref_m_s2**2]
+            geometry = [engine.x_start, engine.x_end, engine.bridge_length, engine.on_bridge]
+            self._kernel_static = (
+                scratch,
+                np.array([HEAVE, SWAY, self.nc], dtype=np.int64),
+                np.array([*weights, cfg.termination_cost]),
+                np.array(geometry, dtype=np.float64),
+            )
+        scratch, axes, weights, geometry = self._kernel_static
+        control, v_start, *outs = scratch
+        action_out = np.empty((b, self.n_actions))
         obs = np.empty((b, self.history.shape[1] * self.obs_size))
         terms = np.empty((b, 4))
         terminated = np.empty(b, dtype=np.bool_)
         truncated = np.empty(b, dtype=np.bool_)
-        gap = np.ascontiguousarray(inp["gap"])
-        _kernel.task_post(
-            st.u,
-            st.v,
+        _kernel.task_step(
+            self.n_sub,
+            self.force_limit_n,
+            np.ascontiguousarray(action, dtype=np.float64),
+            action_out,
             v_start,
-            st.a,
-            engine.system.n_bridge,
+            *engine._kernel_args(control),
+            *outs,
+            sysm.n_bridge,
             cfg.control_dt,
             axes,
             self.wk.sos,
             self.wk.state,
             self.wd.sos,
             self.wd.state,
-            gap,
-            np.ascontiguousarray(inp["gap_rate"]),
-            self._inv_limits[:n_gap],
-            np.ascontiguousarray(action, dtype=np.float64),
+            self._inv_limits,
             weights,
             self.control_steps,
             self.max_control_steps,
             geometry,
-            engine.speed,
             engine.speed_kmh,
-            engine.t,
             self._bridge_scale,
             self._plan,
             self._low,
@@ -516,8 +515,8 @@ class SuspensionTask:
             truncated,
             self.last_gap_max,
         )
-        names = ("reward_comfort", "reward_gap", "reward_effort", "reward_termination")
-        return obs, {k: terms[:, i] for i, k in enumerate(names)}, terminated, truncated
+        self.prev_action = action_out
+        return obs, dict(zip(REWARD_NAMES, terms.T, strict=True)), terminated, truncated
 
     def _weighted(self, mean_acc: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Wk-weighted vertical and Wd-weighted lateral cabin acceleration (online filters)."""

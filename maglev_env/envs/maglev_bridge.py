@@ -12,10 +12,10 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..bridge import ModalBridge
-from ..task import SuspensionTask, TaskConfig
+from ..task import REWARD_NAMES, SuspensionTask, TaskConfig
 
 FloatArray = np.ndarray
-REWARD_TERMS = ("reward_comfort", "reward_gap", "reward_effort", "reward_termination")
+REWARD_TERMS = REWARD_NAMES  # the reward terms reported in info (their sum is the reward)
 
 
 def _config(kwargs: dict[str, Any], on_bridge: bool) -> TaskConfig:

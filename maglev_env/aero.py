@@ -107,13 +107,16 @@ def bridge_modal_wind_forces(
     u: FloatArray,
     w: FloatArray,
     air_density: float,
+    projection: FloatArray | None = None,
 ) -> FloatArray:
     """Modal wind forces F_i(t) (Eq. 7) from nodal fluctuations u, w of shape (n_t, n_nodes).
 
     Returns (n_t, n_modes); loads vary linearly between the nodes (the paper's interpolation).
+    ``projection``: ``bridge.nodal_projection(nodes_m)`` if the caller keeps it (it depends on
+    the bridge and the nodes only).
     """
     f_d, f_l, f_m = deck_loads_per_length(deck, mean_speed, u, w, air_density)
-    p = bridge.nodal_projection(nodes_m)  # (3, n_modes, n_nodes)
+    p = bridge.nodal_projection(nodes_m) if projection is None else projection
     return f_l @ p[0].T + f_d @ p[1].T + f_m @ p[2].T
 
 

@@ -219,12 +219,20 @@ class CrossingEngine:
                 field.u,
                 field.w,
                 self.air_density,
+                self.projection,
             )
             self.bridge_force[i, :nt] = forces
             self.bridge_force[i, nt:] = forces[-1]
             zeros = np.zeros((1, self.wind_nodes.size))
             self.bridge_force_static[i] = bridge_modal_wind_forces(
-                self.bridge, cfg.deck, wind_speed, self.wind_nodes, zeros, zeros, self.air_density
+                self.bridge,
+                cfg.deck,
+                wind_speed,
+                self.wind_nodes,
+                zeros,
+                zeros,
+                self.air_density,
+                self.projection,
             )[0]
         self.system.set_member(i, self.vehicle_model(load), added)
 

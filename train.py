@@ -1,6 +1,6 @@
 """Train an SB3 agent on a maglev environment and benchmark it against the passive suspension.
 
-    python train.py                      # PPO on MaglevBridge-v0 (about 15 min on 2 cores)
+    python train.py                      # PPO on MaglevBridge-v0 (about 12 min on 2 cores)
     python train.py --algo sac --env-id MaglevGround-v0 --total-timesteps 200000 --seed 1
     python train.py --env-kwargs '{"wind_speed": [0, 30]}' --out runs/windy
 

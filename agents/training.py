@@ -154,10 +154,19 @@ def resolve(args: TrainArgs) -> dict[str, Any]:
         "base": base,
         "residual_scale": residual_scale,
         "hyperparams": hp,
-        "hyperparams_file": str(args.config or HYPERPARAMS_DIR / f"{args.algo}.yml"),
+        "hyperparams_file": _shown(Path(args.config or HYPERPARAMS_DIR / f"{args.algo}.yml")),
         "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
         "versions": _versions(),
     }
+
+
+def _shown(path: Path) -> str:
+    """``path`` relative to the repository when inside it (what another checkout would use)."""
+    root = HYPERPARAMS_DIR.parents[1]
+    try:
+        return str(path.resolve().relative_to(root))
+    except ValueError:
+        return str(path)
 
 
 def _versions() -> dict[str, str]:

@@ -1,8 +1,9 @@
 """Performance figures of the environments: ``python -m maglev_env bench [--json] [--quick]``.
 
 Everything runs on the default scenario (``MaglevBridge-v0``: 100 km/h, 20 m/s mean wind,
-0.01 s control step, 0.002 s physics step) with zero actions, so episodes run their full length
-instead of ending at a gap violation and the figures are those of steady stepping.
+0.01 s control step, 0.002 s physics step) with zero actions: the passive suspension, whose
+gaps leave their band in about half of these crossings (seed 0 after 870 of 3096 steps), so the
+episodes end at their natural places.
 
 Method:
 

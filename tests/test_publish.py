@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -44,3 +45,34 @@ def test_publish_copies_the_policy_and_benchmarks_it(tmp_path: Path) -> None:
 
 def test_publish_refuses_a_folder_without_a_run(tmp_path: Path) -> None:
     assert main([str(tmp_path), str(tmp_path / "out")]) == 2
+
+
+PRETRAINED = Path(__file__).resolve().parents[1] / "agents" / "pretrained"
+
+
+@pytest.mark.parametrize("folder", sorted(p.name for p in PRETRAINED.iterdir() if p.is_dir()))
+def test_committed_policies_load_and_run(folder: str) -> None:
+    from agents.benchmark import sb3_spec
+    from maglev_env.envs import MaglevBridgeEnv
+
+    path = PRETRAINED / folder
+    cfg = yaml.safe_load((path / "config.yml").read_text())
+    assert {"seed", "command", "hyperparams", "versions"} <= set(cfg)
+    assert (path / "benchmark" / "results.md").is_file()
+    assert sum(f.stat().st_size for f in path.rglob("*") if f.is_file()) < 5e6
+    spec = sb3_spec("policy", path)
+    env = MaglevBridgeEnv(**spec.env_kwargs)
+    actions = []
+    for _ in range(2):  # the same crossing twice: the same actions
+        controller = spec.make(env.task.config)
+        controller.reset()
+        obs, _ = env.reset(seed=1_000_000)
+        run = []
+        for _ in range(200):
+            action = controller.act(obs)
+            obs, _, terminated, _, _ = env.step(action)
+            assert not terminated
+            run.append(action)
+        actions.append(np.asarray(run))
+    np.testing.assert_array_equal(actions[0], actions[1])
+    assert np.all(np.abs(actions[0]) <= 1.0) and np.abs(actions[0]).max() > 0

@@ -2,25 +2,32 @@
 # n_envs vehicles are stepped in one batch by agents.sb3_vec_env.MaglevSB3VecEnv.
 MaglevBridge-v0: &maglev
   n_envs: 8
-  total_timesteps: 1500000
+  # About 10 min on the 2-core reference machine, evaluations included.
+  total_timesteps: 3000000
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, gamma: 0.99}
   policy: MlpPolicy
   n_steps: 512
   batch_size: 512
-  n_epochs: 5
+  n_epochs: 10
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: 3.0e-4
+  learning_rate: 1.0e-4
   clip_range: 0.2
   ent_coef: 0.0
   max_grad_norm: 0.5
-  # Small initial action noise: full-scale random forces close a gap within a few steps.
+  # Small initial action noise: the residual explores around the base controller.
   policy_kwargs: {log_std_init: -2.0, net_arch: {pi: [128, 128], vf: [128, 128]}}
-  env_kwargs: {speed_kmh: [80.0, 120.0], wind_speed: [0.0, 25.0]}
+  # A residual policy on the skyhook controller (agents/residual.py): the agent starts from a
+  # suspension that holds the gaps and learns a correction of up to the full force limit.
+  base: skyhook
+  residual_scale: 1.0
+  # Training reward: comfort first (w_gap 0.1, w_effort 0.005 instead of the environment's
+  # 0.5 and 0.05); a gap termination still costs 5 per remaining step.
+  env_kwargs: {speed_kmh: [80.0, 120.0], wind_speed: [10.0, 25.0], w_gap: 0.1, w_effort: 0.005}
   eval_env_kwargs: {speed_kmh: 100.0, wind_speed: 20.0}
-  eval_freq: 50000
-  n_eval_episodes: 2
+  eval_freq: 200000
+  n_eval_episodes: 6
 MaglevGround-v0:
   <<: *maglev
-  env_kwargs: {speed_kmh: [60.0, 140.0], wind_speed: [0.0, 25.0]}
+  env_kwargs: {speed_kmh: [60.0, 140.0], wind_speed: [0.0, 25.0], w_gap: 0.1, w_effort: 0.005}
   eval_env_kwargs: {speed_kmh: 100.0, wind_speed: 0.0}

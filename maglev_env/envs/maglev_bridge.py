@@ -30,8 +30,10 @@ def _check_action(action: Any, shape: tuple[int, ...]) -> FloatArray:
     a = np.asarray(action, dtype=np.float64)
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape}, got {a.shape}")
-    # The sum is NaN or infinite if any entry is (or if they overflow, also not an action).
-    if not math.isfinite(a.sum()):
+    # For one action, a.a is NaN or infinite if any entry is (or beyond 1e154, not an action
+    # either): one call instead of the three of np.isfinite(a).all().
+    finite = math.isfinite(a.dot(a)) if a.ndim == 1 else bool(np.isfinite(a).all())
+    if not finite:
         raise ValueError("action must be finite (got NaN or infinity)")
     return a
 

@@ -1,0 +1,60 @@
+algo: ppo
+env_id: MaglevBridge-v0
+seed: 0
+n_envs: 8
+total_timesteps: 3000000
+env_kwargs:
+  speed_kmh:
+  - 80.0
+  - 120.0
+  wind_speed:
+  - 10.0
+  - 25.0
+  w_gap: 0.1
+  w_effort: 0.005
+eval_env_kwargs:
+  speed_kmh: 100.0
+  wind_speed: 20.0
+  w_gap: 0.1
+  w_effort: 0.005
+normalize:
+  norm_obs: true
+  norm_reward: true
+  clip_obs: 10.0
+  gamma: 0.99
+eval_freq: 200000
+n_eval_episodes: 6
+checkpoint_freq: 200000
+action_noise: null
+base: skyhook
+residual_scale: 1.0
+hyperparams:
+  policy: MlpPolicy
+  n_steps: 512
+  batch_size: 512
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: 0.0001
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+  policy_kwargs:
+    log_std_init: -2.0
+    net_arch:
+      pi:
+      - 128
+      - 128
+      vf:
+      - 128
+      - 128
+hyperparams_file: /work/main/agents/hyperparams/ppo.yml
+command: train.py --seed 0 --out runs/ppo_maglevbridge_seed0 --benchmark-episodes
+  8
+versions:
+  python: 3.11.7
+  maglev_env: 0.1.0
+  stable_baselines3: 2.9.2
+  torch: 2.13.0+cpu
+  gymnasium: 1.4.0
+  numpy: 2.4.6

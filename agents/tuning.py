@@ -83,6 +83,7 @@ class RunResult:
     force_peak_n: float
     saturation: float
     acc_z: np.ndarray  # per-step mean cabin vertical acceleration (m/s^2)
+    guideway_wk_rms: float = 0.0  # Wk r.m.s. of the guideway heave under the magnets (m/s^2)
 
 
 def run_members(
@@ -146,6 +147,10 @@ def _run_chunk(
     terminated = np.zeros(b, dtype=bool)
     live = np.ones(b, dtype=bool)
     v_prev = task.engine.state.v[:, n_b + np.array([HEAVE, SWAY])].copy()
+    # Guideway heave under the vehicle (mean over the levitation magnets): what the cabin would
+    # feel if it followed the rail rigidly.
+    rail = np.zeros((b, n_max))
+    nc = task.nc
     actions = np.zeros((b, task.n_actions), dtype=np.float32)
     everyone = np.ones(b, dtype=bool)
     while live.any():
@@ -157,6 +162,11 @@ def _run_chunk(
         v = task.engine.state.v[:, n_b + np.array([HEAVE, SWAY])]
         rows = np.flatnonzero(live)
         acc[rows, steps[rows]] = (v[rows] - v_prev[rows]) / dt
+        if n_b:
+            engine = task.engine
+            phi = engine.system.contact_shapes(engine.position())[:, :nc]
+            z = np.einsum("bkn,bn->b", phi, engine.state.u[:, :n_b]) / nc
+            rail[rows, steps[rows]] = z[rows]
         v_prev = v.copy()
         force = np.clip(actions[:, :6], -1.0, 1.0) * flim
         f_sq[rows] += np.mean(force[rows] ** 2, axis=1)
@@ -185,9 +195,18 @@ def _run_chunk(
                 force_peak_n=float(f_peak[m]),
                 saturation=float(sat[m] / steps[m]),
                 acc_z=a[:, 0].copy(),
+                guideway_wk_rms=_rail_wk(rail[m, : steps[m]], dt),
             )
         )
     return results
+
+
+def _rail_wk(z: np.ndarray, dt: float) -> float:
+    """Wk r.m.s. of the acceleration of a displacement record sampled every dt (second
+    differences, centred between the samples)."""
+    if z.size < 64 or not np.any(z):
+        return 0.0
+    return float(weighted_rms(np.diff(z, 2) / dt**2, 1.0 / dt, "Wk"))
 
 
 def summarise(runs: Sequence[RunResult]) -> dict[str, float]:
@@ -201,6 +220,7 @@ def summarise(runs: Sequence[RunResult]) -> dict[str, float]:
         "force_rms_kn": 1e-3 * float(np.mean([r.force_rms_n for r in runs])),
         "force_peak_kn": 1e-3 * float(np.max([r.force_peak_n for r in runs])),
         "saturation": float(np.mean([r.saturation for r in runs])),
+        "guideway_wk_rms": float(np.mean([r.guideway_wk_rms for r in runs])),
     }
 
 
@@ -483,6 +503,7 @@ def frontier(out: Path, seeds: Sequence[int], quick: bool = False) -> int:
         "terminations",
         "force_rms_kn",
         "saturation",
+        "guideway_wk_rms",
     ]
     table = _markdown_table(rows, keys)
     text = [
@@ -493,7 +514,10 @@ def frontier(out: Path, seeds: Sequence[int], quick: bool = False) -> int:
         "Full-state LQR (agents.lqr.LQRController, the reward's cost with the Wk weighting, "
         "gap integral, no blending) with the gap weight scaled by gap_scale, every run over "
         "the whole crossing past the gap band; terminations: runs whose gap left the 10 mm band "
-        "at some point. wk_vs_passive: mean Wk-RMS / the passive one at the same scenario.",
+        "at some point. wk_vs_passive: mean Wk-RMS / the passive one at the same scenario. "
+        "guideway_wk_rms: Wk-RMS of the guideway heave acceleration under the magnets (the "
+        "deck's modal motion, roughness excluded): what a cabin rigidly following the rail "
+        "would feel from the bridge alone.",
         "",
         table,
         "",

@@ -21,6 +21,11 @@ def test_frontier_trades_gap_travel_for_comfort(tmp_path: Path) -> None:
     assert soft["wk_rms"] < 0.8 * stiff["wk_rms"]
     assert soft["gap_max_mm"] > stiff["gap_max_mm"]
     assert {r["scenario"] for r in doc["rows"]} == {"bridge", "ground", "ground-wind"}
+    # The rigid ground does not move; the bridge deck in 20 m/s wind does, by a Wk-weighted
+    # acceleration of the order of the passive cabin's.
+    assert all(r["guideway_wk_rms"] == 0.0 for r in doc["rows"] if r["scenario"] != "bridge")
+    bridge = [r for r in doc["rows"] if r["scenario"] == "bridge"]
+    assert all(0.3 * r["wk_rms"] < r["guideway_wk_rms"] < 3.0 * r["wk_rms"] for r in bridge)
 
 
 def test_unknown_command_is_refused() -> None:

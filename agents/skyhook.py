@@ -49,34 +49,21 @@ import numpy as np
 
 from maglev_env.bridge import paper_bridge
 from maglev_env.params import VehicleParams
-from maglev_env.task import (
-    BOGIE_ACC,
-    BRIDGE_DISP,
-    BRIDGE_VEL,
-    CABIN_ACC,
-    GAP_RATE,
-    GAP_SCALE_M,
-    GYRO,
-    LATERAL_GAP,
-    VEHICLE_DISP,
-    VEHICLE_VEL,
-    TaskConfig,
-)
+from maglev_env.task import TaskConfig, observation_groups
 from maglev_env.vehicle import utm01_model
 
 FloatArray = np.ndarray
 
 N_BOGIES = 6
-SPEED_SCALE_KMH = 200.0  # speed channel scale of SuspensionTask._layout
 
 
 @dataclass(frozen=True)
 class ObservationLayout:
     """Where each channel group sits in one observation frame, and its scale (physical/obs).
 
-    Mirrors ``SuspensionTask._layout`` (the table in the MaglevBridgeEnv docstring) for
-    ``history=1``. ``slices`` maps a group name to (start, stop, scale); groups absent in a
-    configuration are missing from it.
+    Built from :func:`maglev_env.task.observation_groups` (the table in the MaglevBridgeEnv
+    docstring) for ``history=1``. ``slices`` maps a group name to (start, stop, scale); groups
+    absent in a configuration are missing from it.
     """
 
     observation: str
@@ -96,29 +83,8 @@ class ObservationLayout:
             n = paper_bridge(config.simulation.bridge).n_modes if n_bridge is None else n_bridge
         else:
             n = 0
-        groups: list[tuple[str, int, float]] = []
-        if config.observation == "sensors":
-            groups += [("gap", 6, GAP_SCALE_M), ("gap_rate", 6, GAP_RATE[0])]
-            if guidance:
-                groups += [("lat_gap", 6, LATERAL_GAP[0]), ("lat_gap_rate", 6, GAP_RATE[0])]
-            groups += [
-                ("bogie_acc", 6, BOGIE_ACC[0]),
-                ("cabin_acc", 2, CABIN_ACC[0]),
-                ("gyro", 3, GYRO[0]),
-            ]
-        else:
-            groups += [("q", 11, VEHICLE_DISP[0]), ("v", 11, VEHICLE_VEL[0])]
-            if n:
-                groups += [("bridge_q", n, BRIDGE_DISP[0]), ("bridge_v", n, BRIDGE_VEL[0])]
-            groups.append(("gap", 6, GAP_SCALE_M))
-            if guidance:
-                groups.append(("lat_gap", 6, LATERAL_GAP[0]))
-        groups += [
-            ("speed", 1, SPEED_SCALE_KMH),
-            ("on_bridge", 1, 1.0),
-            ("progress", 1, 1.0),
-            ("prev_action", config.n_actions, 1.0),
-        ]
+        nominal_gap = config.simulation.vehicle.nominal_gap_m
+        groups = [g[:3] for g in observation_groups(config, n, nominal_gap)]
         slices: dict[str, tuple[int, int, float]] = {}
         start = 0
         for name, size, scale in groups:

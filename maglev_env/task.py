@@ -194,6 +194,53 @@ class TaskConfig:
         return 6 if self.control == "heave" else 12
 
 
+def observation_groups(
+    config: TaskConfig, n_bridge: int, nominal_gap_m: float
+) -> list[tuple[str, int, float, float, float, bool]]:
+    """The channel groups of one observation frame, in order.
+
+    Each is (name, size, scale, low, high, measured): the observation is the physical value
+    divided by ``scale``, clipped to the measuring range [low, high] (physical units); measured
+    channels get the sensor noise. ``n_bridge``: the bridge modes in the "full" observation
+    (0 on the ground). Names: sensors ``gap``, ``gap_rate`` (with guidance also ``lat_gap``,
+    ``lat_gap_rate``), ``bogie_acc``, ``cabin_acc`` (heave, sway), ``gyro`` (roll, pitch, yaw
+    rates); full ``q``, ``v`` (the 11 vehicle DOFs), ``bridge_q``, ``bridge_v`` (modal, scaled
+    to the largest shape amplitude), ``gap`` (and ``lat_gap``); then always ``speed`` (km/h),
+    ``on_bridge``, ``progress`` and ``prev_action``.
+    """
+    guidance = config.control == "heave+guidance"
+    groups: list[tuple[str, int, float, float, float, bool]] = []
+
+    def add(name: str, size: int, scale_range: tuple[float, float]) -> None:
+        scale, limit = scale_range
+        groups.append((name, size, scale, -limit, limit, True))
+
+    gap = ("gap", 6, GAP_SCALE_M, -nominal_gap_m, nominal_gap_m, True)
+    if config.observation == "sensors":
+        groups.append(gap)
+        add("gap_rate", 6, GAP_RATE)
+        if guidance:
+            add("lat_gap", 6, LATERAL_GAP)
+            add("lat_gap_rate", 6, GAP_RATE)
+        add("bogie_acc", 6, BOGIE_ACC)
+        add("cabin_acc", 2, CABIN_ACC)
+        add("gyro", 3, GYRO)
+    else:
+        add("q", 11, VEHICLE_DISP)
+        add("v", 11, VEHICLE_VEL)
+        if n_bridge:
+            add("bridge_q", n_bridge, BRIDGE_DISP)
+            add("bridge_v", n_bridge, BRIDGE_VEL)
+        groups.append(gap)
+        if guidance:
+            add("lat_gap", 6, LATERAL_GAP)
+    groups.append(("speed", 1, 200.0, 0.0, 200.0, False))  # km/h
+    groups.append(("on_bridge", 1, 1.0, 0.0, 1.0, False))
+    groups.append(("progress", 1, 1.0, 0.0, 1.0, False))
+    groups.append(("prev_action", config.n_actions, 1.0, -1.0, 1.0, False))
+    return groups
+
+
 class SuspensionTask:
     """The control task on ``batch_size`` independent crossings.
 
@@ -201,6 +248,10 @@ class SuspensionTask:
         config: task settings (validated).
         batch_size: number of members.
         bridge: modal data of another bridge (default: the paper's).
+
+    Attributes:
+        observation_layout: name -> (start, stop, scale) of each channel group in one frame
+            (:func:`observation_groups`); physical value = observation * scale.
     """
 
     def __init__(
@@ -252,39 +303,8 @@ class SuspensionTask:
 
     def _layout(self) -> list[tuple[int, float, float, float, bool]]:
         """Channel groups of one frame: (size, scale, low, high, measured) in physical units."""
-        cfg = self.config
-        guidance = cfg.control == "heave+guidance"
-        n = self.engine.system.n_bridge
-        gap = (6, GAP_SCALE_M, -self.nominal_gap, self.nominal_gap, True)
-        groups: list[tuple[int, float, float, float, bool]] = []
-
-        def add(size: int, scale_range: tuple[float, float]) -> None:
-            scale, limit = scale_range
-            groups.append((size, scale, -limit, limit, True))
-
-        if cfg.observation == "sensors":
-            groups.append(gap)
-            add(6, GAP_RATE)
-            if guidance:
-                add(6, LATERAL_GAP)
-                add(6, GAP_RATE)
-            add(6, BOGIE_ACC)
-            add(2, CABIN_ACC)
-            add(3, GYRO)
-        else:
-            add(11, VEHICLE_DISP)
-            add(11, VEHICLE_VEL)
-            if n:
-                add(n, BRIDGE_DISP)
-                add(n, BRIDGE_VEL)
-            groups.append(gap)
-            if guidance:
-                add(6, LATERAL_GAP)
-        groups.append((1, 200.0, 0.0, 200.0, False))  # speed (km/h)
-        groups.append((1, 1.0, 0.0, 1.0, False))  # on the bridge
-        groups.append((1, 1.0, 0.0, 1.0, False))  # progress
-        groups.append((self.n_actions, 1.0, -1.0, 1.0, False))  # previous action
-        return groups
+        groups = observation_groups(self.config, self.engine.system.n_bridge, self.nominal_gap)
+        return [g[1:] for g in groups]
 
     def _source_plan(self) -> FloatArray:
         """Columns of the concatenated sources in _frames that make up one frame."""
@@ -338,6 +358,13 @@ class SuspensionTask:
 
     def _build_layout(self) -> None:
         groups = self._layout()
+        names = observation_groups(self.config, self.engine.system.n_bridge, self.nominal_gap)
+        layout: dict[str, tuple[int, int, float]] = {}
+        start = 0
+        for name, size, scale, *_ in names:
+            layout[name] = (start, start + size, scale)
+            start += size
+        self.observation_layout = layout
         self.obs_size = sum(g[0] for g in groups)
         self._scale = np.concatenate([np.full(g[0], g[1]) for g in groups])
         self._low = np.concatenate([np.full(g[0], g[2]) for g in groups])

@@ -357,3 +357,29 @@ def test_record_video_writes_a_file(tmp_path: Path) -> None:
         env.step(np.zeros(6, dtype=np.float32))
     env.close()
     assert list((tmp_path / "videos").glob("*.mp4"))
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [{}, {"observation": "full"}, {"control": "heave+guidance", "wind_speed": 5.0}],
+)
+def test_observation_layout_names_the_channels(kwargs: dict) -> None:
+    from agents.skyhook import ObservationLayout
+
+    env = MaglevBridgeEnv(**kwargs)
+    obs, _ = env.reset(seed=4)
+    for _ in range(30):
+        obs, *_ = env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+    layout = env.observation_layout
+    stops = sorted(stop for _, stop, _ in layout.values())
+    assert stops[-1] == obs.size and len(set(stops)) == len(stops)
+    task = env.task
+    start, stop, scale = layout["gap"]
+    gap = task.engine.gap_signals(task.engine.inputs(np.array([0]), task.engine.t))[0][0, :6]
+    np.testing.assert_allclose(obs[start:stop] * scale, gap, rtol=1e-5, atol=1e-9)
+    start, stop, scale = layout["speed"]
+    assert obs[start] * scale == pytest.approx(100.0)
+    start, stop, _ = layout["prev_action"]
+    np.testing.assert_array_equal(obs[start:stop], 0.0)
+    # The controllers' layout is the same table.
+    assert ObservationLayout.from_config(task.config).slices == layout

@@ -100,7 +100,8 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     (/ 0.1), the bridge modal coordinates and rates scaled to metres at the largest shape
     amplitude (/ 0.1 m, / 0.1 m/s), the gap deviations, then the same last four groups. Gaussian
     noise of ``sensor_noise_std`` (in scaled units) can be added to the measured channels; with
-    ``history=k`` the last k frames are concatenated, oldest first.
+    ``history=k`` the last k frames are concatenated, oldest first. The ``observation_layout``
+    property maps each group's name to its (start, stop, scale) within a frame.
 
     ## Rewards
 
@@ -223,6 +224,13 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> tuple[FloatArray, dict, FloatArray, FloatArray, FloatArray]:
         obs, terms, terminated, truncated = self.task.step(a, [self.np_random], np.ones(1, bool))
         return obs, terms, terminated, truncated, self.task.last_gap_max
+
+    @property
+    def observation_layout(self) -> dict[str, tuple[int, int, float]]:
+        """Channel groups of one observation frame: name -> (start, stop, scale), physical
+        value = observation * scale (see :func:`maglev_env.task.observation_groups`); with
+        ``history=k`` frame i (oldest first) starts at i * frame size."""
+        return dict(self.task.observation_layout)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:

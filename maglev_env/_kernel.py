@@ -42,11 +42,11 @@ PARALLEL_MIN_BATCH = 64
 
 
 @njit(cache=True)
-def _solve_small(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
-    """Solve a x = b for a small dense matrix by Gaussian elimination with partial pivoting."""
-    n = a.shape[0]
-    m = a.copy()
-    x = b.copy()
+def _solve_small(m: np.ndarray, x: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Solve m y = x for a small dense matrix by Gaussian elimination with partial pivoting,
+    in place: m is overwritten by its factor and x by the solution y (returned). In place, not
+    on copies: two allocations per substep were a tenth of a control step's cost."""
+    n = m.shape[0]
     for k in range(n):
         p = k
         big = abs(m[k, k])
@@ -903,6 +903,225 @@ def task_step(  # pragma: no cover - compiled
         truncated,
         gap_max,
     )
+
+
+@njit(cache=True)
+def task_step_packed(  # pragma: no cover - compiled
+    n_sub,
+    ints,
+    consts,
+    members,
+    scratch,
+    rough_vals,
+    rough_slopes,
+    rough_x0,
+    rough_dx,
+    wind_u,
+    bridge_force,
+    t,
+    steps,
+    speed,
+    wind_speed,
+    speed_kmh,
+    u,
+    v,
+    a,
+    wk_state,
+    wd_state,
+    control_steps,
+    max_control_steps,
+    history,
+    action_in,
+    action_out,
+    obs,
+    terms,
+    terminated,
+    truncated,
+    gap_max,
+):
+    """:func:`task_step` with its constant arguments packed into a few flat arrays.
+
+    numba's dispatch costs some 80 ns per argument (type check and unboxing), which for the 75
+    of task_step was a third of a single environment's step. Here the constants of the task
+    (``ints``, ``consts``: see ``SuspensionTask._packed_constants`` for the order), the
+    per-member constants of the coupled system (``members``: ``CoupledSystem.member_buffer``,
+    in MEMBER_FIELDS order) and the scratch arrays (``scratch``) come as flat arrays and are
+    viewed here in their shapes; the arithmetic is task_step's.
+    """
+    n, nc, ny, n_grid, n_obs = ints[0], ints[1], ints[2], ints[3], ints[4]
+    ns_wk, ns_wd, n_gap = ints[5], ints[6], ints[7]
+    axes = ints[8:11]
+    use_rate = ints[11] != 0
+    rails = ints[12 : 12 + nc]
+    plan = ints[12 + nc : 12 + nc + n_obs]
+    b = u.shape[0]
+    nv = u.shape[1] - n
+    npr = 2 * nc
+    coef = (
+        consts[0],
+        consts[1],
+        consts[2],
+        consts[3],
+        consts[4],
+        consts[5],
+        consts[6],
+        consts[7],
+    )
+    dt, x_start, grid_scale, wind_dt = consts[8], consts[9], consts[10], consts[11]
+    half_rho, force_limit, control_dt = consts[12], consts[13], consts[14]
+    o = 15
+    contact_x = consts[o : o + nc]
+    o += nc
+    size = n_grid * nc * 2 * n
+    table = consts[o : o + size].reshape((n_grid, nc, 2, n))
+    o += size
+    yaw_deg = consts[o : o + ny]
+    o += ny
+    yaw_coeff = consts[o : o + 4 * ny].reshape((ny, 4))
+    o += 4 * ny
+    aero_map = consts[o : o + 4 * nv].reshape((nv, 4))
+    o += 4 * nv
+    e_map = consts[o : o + npr * nv].reshape((npr, nv))
+    o += npr * nv
+    wk_sos = consts[o : o + 6 * ns_wk].reshape((ns_wk, 6))
+    o += 6 * ns_wk
+    wd_sos = consts[o : o + 6 * ns_wd].reshape((ns_wd, 6))
+    o += 6 * ns_wd
+    inv_limits = consts[o : o + n_gap]
+    o += n_gap
+    weights = consts[o : o + 5]
+    o += 5
+    geometry = consts[o : o + 4]
+    o += 4
+    bridge_scale = consts[o : o + n]
+    o += n
+    low = consts[o : o + n_obs]
+    o += n_obs
+    high = consts[o : o + n_obs]
+    o += n_obs
+    scale = consts[o : o + n_obs]
+    m = 0
+    kp = members[m : m + b * npr].reshape((b, npr))
+    m += b * npr
+    cp = members[m : m + b * npr].reshape((b, npr))
+    m += b * npr
+    cr = members[m : m + b * npr].reshape((b, npr))
+    m += b * npr
+    static_load = members[m : m + b * npr].reshape((b, npr))
+    m += b * npr
+    lam = members[m : m + b * n].reshape((b, n))
+    m += b * n
+    damp_g = members[m : m + b * n].reshape((b, n))
+    m += b * n
+    mass_v = members[m : m + b * nv * nv].reshape((b, nv, nv))
+    m += b * nv * nv
+    damp_v = members[m : m + b * nv * nv].reshape((b, nv, nv))
+    m += b * nv * nv
+    a_vv_inv = members[m : m + b * nv * nv].reshape((b, nv, nv))
+    m += b * nv * nv
+    p = members[m : m + b * npr * nv].reshape((b, npr, nv))
+    m += b * npr * nv
+    pt = members[m : m + b * nv * npr].reshape((b, nv, npr))
+    m += b * nv * npr
+    wm = members[m : m + b * npr * npr].reshape((b, npr, npr))
+    k = 0
+    control = scratch[k : k + b * npr].reshape((b, npr))
+    k += b * npr
+    v_start = scratch[k : k + b * nv].reshape((b, nv))
+    k += b * nv
+    out_phi = scratch[k : k + b * npr * n].reshape((b, npr, n))
+    k += b * npr * n
+    out_irr = scratch[k : k + b * npr].reshape((b, npr))
+    k += b * npr
+    out_rate = scratch[k : k + b * npr].reshape((b, npr))
+    k += b * npr
+    out_wind = scratch[k : k + b]
+    k += b
+    out_gap = scratch[k : k + b * npr].reshape((b, npr))
+    k += b * npr
+    out_gap_rate = scratch[k : k + b * npr].reshape((b, npr))
+    task_step(
+        n_sub,
+        force_limit,
+        action_in,
+        action_out,
+        v_start,
+        dt,
+        coef,
+        t,
+        steps,
+        speed,
+        wind_speed,
+        x_start,
+        contact_x,
+        table,
+        grid_scale,
+        rough_vals,
+        rough_slopes,
+        rough_x0,
+        rough_dx,
+        rails,
+        wind_u,
+        wind_dt,
+        yaw_deg,
+        yaw_coeff,
+        half_rho,
+        aero_map,
+        bridge_force,
+        kp,
+        cp,
+        cr,
+        use_rate,
+        static_load,
+        e_map,
+        mass_v,
+        damp_v,
+        lam,
+        damp_g,
+        p,
+        pt,
+        wm,
+        a_vv_inv,
+        control,
+        u,
+        v,
+        a,
+        out_phi,
+        out_irr,
+        out_rate,
+        out_wind,
+        out_gap,
+        out_gap_rate,
+        n,
+        control_dt,
+        axes,
+        wk_sos,
+        wk_state,
+        wd_sos,
+        wd_state,
+        inv_limits,
+        weights,
+        control_steps,
+        max_control_steps,
+        geometry,
+        speed_kmh,
+        bridge_scale,
+        plan,
+        low,
+        high,
+        scale,
+        history,
+        obs,
+        terms,
+        terminated,
+        truncated,
+        gap_max,
+    )
+
+
+def scratch_size(b: int, n_primary: int, n_vehicle: int, n_bridge: int) -> int:
+    """Length of the ``scratch`` array of :func:`task_step_packed`."""
+    return b * (5 * n_primary + n_vehicle + n_primary * n_bridge + 1)
 
 
 @njit(cache=True)

@@ -11,7 +11,9 @@ Method:
   after warm-up steps. As with ``timeit``, the best block is the one least disturbed by other
   processes on the machine; slower blocks measure the neighbours, not the code.
 - Single environments reset when an episode ends, inside the timed block (Pendulum-v1 every 200
-  steps, the maglev task every ~3100); the native vector environment autoresets by itself.
+  steps, the maglev task where its crossing ends); the native vector environment autoresets by
+  itself. The single environment and Pendulum-v1 are timed in alternating blocks (twice
+  ``repeats`` each), so that drifts of the machine's speed hit both alike.
 - ``realtime_factor``: simulated time over the wall time of one whole ``simulate()`` call, field
   generation and static solve included (best of ``crossings`` runs).
 - ``reset_s``: mean ``env.reset()`` time over ``resets`` new seeds (best of ``repeats`` means).
@@ -168,6 +170,36 @@ def _single_env_rate(env: gym.Env, budget: Budget, steps: int) -> float:
 
     block(budget.warmup_steps)
     return _best_rate(lambda: block(steps), budget.repeats)
+
+
+def _paired_rates(env: gym.Env, pendulum: gym.Env, budget: Budget) -> tuple[float, float]:
+    """Steps per second of ``env`` and of ``pendulum``, timed in alternating blocks.
+
+    The machine's speed drifts (a virtual CPU shares its core with others), so the two best
+    blocks are taken from interleaved rounds rather than from two separate series: both then
+    see the same fast and slow spells, and their ratio is what it would be on a steady machine.
+    """
+    rates: tuple[list[float], list[float]] = ([], [])
+    steps = (budget.single_steps, budget.pendulum_steps)
+    for e in (env, pendulum):
+        e.reset(seed=0)
+        _steps(e, budget.warmup_steps)
+    for _ in range(2 * budget.repeats):
+        for k, e in enumerate((env, pendulum)):
+            gc.collect()
+            start = time.perf_counter()
+            _steps(e, steps[k])
+            rates[k].append(steps[k] / (time.perf_counter() - start))
+    return max(rates[0]), max(rates[1])
+
+
+def _steps(env: gym.Env, n: int) -> None:
+    """``n`` zero-action steps, resetting where an episode ends."""
+    action = _zeros(env.action_space)
+    for _ in range(n):
+        _, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            env.reset()
 
 
 def _vector_rate(num_envs: int, budget: Budget) -> float:
@@ -347,14 +379,11 @@ def run_bench(budget: Budget, quick: bool = False) -> dict[str, Any]:
     machine = _machine()  # load before the bench adds its own
     _progress("single environment and Pendulum-v1")
     env = gym.make(ENV_ID)
-    try:
-        single = _single_env_rate(env, budget, budget.single_steps)
-    finally:
-        env.close()
     pendulum_env = gym.make("Pendulum-v1")
     try:
-        pendulum = _single_env_rate(pendulum_env, budget, budget.pendulum_steps)
+        single, pendulum = _paired_rates(env, pendulum_env, budget)
     finally:
+        env.close()
         pendulum_env.close()
     vector: dict[str, float] = {}
     for n in VECTOR_SIZES:

@@ -33,8 +33,10 @@ vehicles step together.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -67,6 +69,45 @@ class CoupledState:
         return CoupledState(self.u.copy(), self.v.copy(), self.a.copy())
 
 
+# Per-member constants of CoupledSystem held in member_buffer, in this order.
+MEMBER_FIELDS = (
+    "kp",
+    "cp",
+    "cr",
+    "static_load",
+    "lam",
+    "damp_g",
+    "mass_v",
+    "damp_v",
+    "a_vv_inv",
+    "p",
+    "pt",
+    "wm",
+)
+
+
+class _MemberField:
+    """A per-member array of CoupledSystem: a view into its ``member_buffer``.
+
+    Made on each access, so that a copy or a pickle of the system (which copies the buffer)
+    stays consistent; written in place (``system.kp[i] = ...``), never rebound.
+    """
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: CoupledSystem | None, objtype: type | None = None) -> Any:
+        if obj is None:
+            return self
+        start, stop, shape = obj._member_slices[self.name]
+        return obj.member_buffer[start:stop].reshape(shape)
+
+    def __set__(self, obj: CoupledSystem, value: Any) -> None:
+        raise AttributeError(
+            f"{self.name} is a view into member_buffer: assign into it ({self.name}[i] = ...)"
+        )
+
+
 class CoupledSystem:
     """Eq. 10 for a batch of vehicles on one bridge (or on rigid ground with ``bridge=None``).
 
@@ -81,6 +122,19 @@ class CoupledSystem:
         include_irregularity_rate: damp the irregularity rate in the EMS (see module docstring).
         batch_size: number of members when a single vehicle model is given.
     """
+
+    kp = _MemberField()  # primary stiffness per element (B, 2nc), N/m
+    cp = _MemberField()  # primary damping (B, 2nc), N s/m
+    cr = _MemberField()  # damping on the irregularity rate (B, 2nc), N s/m
+    static_load = _MemberField()  # static magnet loads (B, 2nc), N
+    lam = _MemberField()  # diagonal of the bridge block of the effective matrix (B, n)
+    damp_g = _MemberField()  # modal damping 2 zeta omega (B, n), 1/s
+    mass_v = _MemberField()  # vehicle mass matrices (B, nv, nv)
+    damp_v = _MemberField()  # vehicle damping matrices (B, nv, nv)
+    a_vv_inv = _MemberField()  # inverse of the vehicle block of the effective matrix
+    p = _MemberField()  # D E A_vv^-1 (B, 2nc, nv)
+    pt = _MemberField()  # its transpose (B, nv, 2nc)
+    wm = _MemberField()  # D - D E A_vv^-1 E^T D (B, 2nc, 2nc)
 
     def __init__(
         self,
@@ -129,20 +183,32 @@ class CoupledSystem:
             self._contact_index = np.arange(ref.n_contacts)
         self.E = ref.primary_map  # (2nc, nv), shared by the batch
         self.eye_p = np.eye(npr)
-        self.mass_v = np.zeros((b, nv, nv))
         self.stiff_v = np.zeros((b, nv, nv))
-        self.damp_v = np.zeros((b, nv, nv))
-        self.kp = np.zeros((b, npr))
-        self.cp = np.zeros((b, npr))
-        self.cr = np.zeros((b, npr))
-        self.static_load = np.zeros((b, npr))
         self.omega2 = np.zeros((b, n))
-        self.damp_g = np.zeros((b, n))
-        self.lam = np.zeros((b, n))
-        self.a_vv_inv = np.zeros((b, nv, nv))
-        self.p = np.zeros((b, npr, nv))
-        self.pt = np.zeros((b, nv, npr))
-        self.wm = np.zeros((b, npr, npr))
+        # The per-member constants the compiled step reads live in one buffer (one argument
+        # instead of twelve); kp, cp, ... are views into it (see _MemberField).
+        shapes = {
+            "kp": (b, npr),
+            "cp": (b, npr),
+            "cr": (b, npr),
+            "static_load": (b, npr),
+            "lam": (b, n),
+            "damp_g": (b, n),
+            "mass_v": (b, nv, nv),
+            "damp_v": (b, nv, nv),
+            "a_vv_inv": (b, nv, nv),
+            "p": (b, npr, nv),
+            "pt": (b, nv, npr),
+            "wm": (b, npr, npr),
+        }
+        assert tuple(shapes) == MEMBER_FIELDS
+        self._member_slices: dict[str, tuple[int, int, tuple[int, ...]]] = {}
+        start = 0
+        for name, shape in shapes.items():
+            size = math.prod(shape)
+            self._member_slices[name] = (start, start + size, shape)
+            start += size
+        self.member_buffer = np.zeros(start)
         added = None if added_damping_ratio is None else np.asarray(added_damping_ratio, float)
         if added is not None and added.ndim == 1:
             added = np.broadcast_to(added, (b, n))

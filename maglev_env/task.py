@@ -473,6 +473,51 @@ class SuspensionTask:
         obs = self.history.reshape(self.batch, -1).copy()
         return obs, terms, terminated, truncated
 
+    def _packed_constants(self) -> tuple[np.ndarray, FloatArray]:
+        """(ints, consts) of :func:`maglev_env._kernel.task_step_packed`, in its order."""
+        engine, cfg = self.engine, self.config
+        sysm = engine.system
+        n, nc, npr = sysm.n_bridge, self.nc, sysm.n_primary
+        table = sysm._contact_table if n else np.zeros((2, nc, 2, 0))
+        aero = engine.aero
+        c = sysm.coef
+        ints = np.concatenate(
+            [
+                [n, nc, aero.yaw_deg.size, table.shape[0], self.obs_size],
+                [self.wk.sos.shape[0], self.wd.sos.shape[0], self._inv_limits.size],
+                [HEAVE, SWAY, nc, int(bool(sysm.include_irregularity_rate))],
+                engine.rails,
+                self._plan,
+            ]
+        ).astype(np.int64)
+        assert engine.rails.size == nc and sysm.E.shape == (npr, sysm.n_vehicle)
+        scalars = [c.a0, c.a1, c.a2, c.a3, c.a4, c.a5, c.a6, c.a7, engine.dt, engine.x_start]
+        scalars += [sysm._grid_scale if n else 0.0, engine.wind_dt, aero.half_rho]
+        scalars += [self.force_limit_n, cfg.control_dt]
+        weights = [cfg.w_comfort, cfg.w_gap, cfg.w_effort, cfg.comfort_ref_m_s2**2]
+        geometry = [engine.x_start, engine.x_end, engine.bridge_length, engine.on_bridge]
+        consts = np.concatenate(
+            [
+                np.asarray(scalars, dtype=np.float64),
+                engine.contact_x,
+                table.ravel(),
+                aero.yaw_deg,
+                aero.coeff.ravel(),
+                engine.aero_map.ravel(),
+                sysm.E.ravel(),
+                self.wk.sos.ravel(),
+                self.wd.sos.ravel(),
+                self._inv_limits,
+                [*weights, cfg.termination_cost],
+                np.asarray(geometry, dtype=np.float64),
+                self._bridge_scale,
+                self._low,
+                self._high,
+                self._scale,
+            ]
+        ).astype(np.float64)
+        return ints, consts
+
     def _step_kernel(
         self, action: FloatArray
     ) -> tuple[FloatArray, dict[str, FloatArray], FloatArray, FloatArray]:
@@ -480,62 +525,47 @@ class SuspensionTask:
         actions to forces, the Newmark substeps, then rewards, terminations and observation."""
         from . import _kernel
 
-        engine, cfg, b = self.engine, self.config, self.batch
+        engine, b = self.engine, self.batch
         sysm = engine.system
+        if engine.rough_values is None or engine.rough_slopes is None:
+            raise RuntimeError("reset every member (reset_member) before the first step")
         if self._kernel_static is None:
-            npr, n, nv = sysm.n_primary, sysm.n_bridge, sysm.n_vehicle
-            scratch = (
-                np.empty((b, npr)),  # control forces
-                np.empty((b, nv)),  # vehicle velocities at the start of the step
-                np.empty((b, npr, n)),  # contact shapes, irregularity, its rate, wind, gap, rate
-                np.empty((b, npr)),
-                np.empty((b, npr)),
-                np.empty(b),
-                np.empty((b, npr)),
-                np.empty((b, npr)),
-            )
-            weights = [cfg.w_comfort, cfg.w_gap, cfg.w_effort, cfg.comfort_ref_m_s2**2]
-            geometry = [engine.x_start, engine.x_end, engine.bridge_length, engine.on_bridge]
-            self._kernel_static = (
-                scratch,
-                np.array([HEAVE, SWAY, self.nc], dtype=np.int64),
-                np.array([*weights, cfg.termination_cost]),
-                np.array(geometry, dtype=np.float64),
-            )
-        scratch, axes, weights, geometry = self._kernel_static
-        control, v_start, *outs = scratch
+            size = _kernel.scratch_size(b, sysm.n_primary, sysm.n_vehicle, sysm.n_bridge)
+            self._kernel_static = (*self._packed_constants(), np.empty(size))
+        ints, consts, scratch = self._kernel_static
+        st = engine.state
         action_out = np.empty((b, self.n_actions))
         obs = np.empty((b, self.history.shape[1] * self.obs_size))
         terms = np.empty((b, 4))
         terminated = np.empty(b, dtype=np.bool_)
         truncated = np.empty(b, dtype=np.bool_)
-        _kernel.task_step(
+        _kernel.task_step_packed(
             self.n_sub,
-            self.force_limit_n,
-            np.ascontiguousarray(action, dtype=np.float64),
-            action_out,
-            v_start,
-            *engine._kernel_args(control),
-            *outs,
-            sysm.n_bridge,
-            cfg.control_dt,
-            axes,
-            self.wk.sos,
+            ints,
+            consts,
+            sysm.member_buffer,
+            scratch,
+            engine.rough_values,
+            engine.rough_slopes,
+            engine.rough_x0,
+            engine.rough_dx,
+            engine.wind_u,
+            engine.bridge_force,
+            engine.t,
+            engine.steps,
+            engine.speed,
+            engine.wind_speed,
+            engine.speed_kmh,
+            st.u,
+            st.v,
+            st.a,
             self.wk.state,
-            self.wd.sos,
             self.wd.state,
-            self._inv_limits,
-            weights,
             self.control_steps,
             self.max_control_steps,
-            geometry,
-            engine.speed_kmh,
-            self._bridge_scale,
-            self._plan,
-            self._low,
-            self._high,
-            self._scale,
             self.history,
+            np.ascontiguousarray(action, dtype=np.float64),
+            action_out,
             obs,
             terms,
             terminated,

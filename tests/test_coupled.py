@@ -547,3 +547,19 @@ def test_dense_matrices_are_the_vehicle_alone_on_rigid_ground() -> None:
     for a, b in zip(got, model.rigid_guideway_matrices(), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-14 * np.max(np.abs(b)))
     np.testing.assert_allclose(got[0], box_v_mass(VehicleParams()), rtol=1e-15)
+
+
+def test_member_constants_are_views_into_one_buffer() -> None:
+    import copy
+
+    from maglev_env.coupled import MEMBER_FIELDS
+
+    system = CoupledSystem(utm01_model(VehicleParams()), paper_bridge(), DT, batch_size=2)
+    for name in MEMBER_FIELDS:
+        assert np.shares_memory(getattr(system, name), system.member_buffer), name
+    with pytest.raises(AttributeError, match="view into member_buffer"):
+        system.kp = np.zeros((2, 12))
+    # A copy carries its own buffer, and its fields are views of that one.
+    clone = copy.deepcopy(system)
+    clone.kp[0] = 1.0
+    assert clone.member_buffer[0] == 1.0 and system.kp[0, 0] != 1.0

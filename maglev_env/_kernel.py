@@ -721,191 +721,6 @@ def task_post(  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def task_step(  # pragma: no cover - compiled
-    n_sub,
-    force_limit,
-    action_in,
-    action_out,
-    v_start,
-    dt,
-    coef,
-    t,
-    steps,
-    speed,
-    wind_speed,
-    x_start,
-    contact_x,
-    table,
-    grid_scale,
-    rough_vals,
-    rough_slopes,
-    rough_x0,
-    rough_dx,
-    rails,
-    wind_u,
-    wind_dt,
-    yaw_deg,
-    yaw_coeff,
-    half_rho,
-    aero_map,
-    bridge_force,
-    kp,
-    cp,
-    cr,
-    use_rate,
-    static_load,
-    e_map,
-    mass_v,
-    damp_v,
-    lam,
-    damp_g,
-    p,
-    pt,
-    wm,
-    a_vv_inv,
-    control,
-    u,
-    v,
-    a,
-    out_phi,
-    out_irr,
-    out_rate,
-    out_wind,
-    out_gap,
-    out_gap_rate,
-    n,
-    control_dt,
-    axes,
-    wk_sos,
-    wk_state,
-    wd_sos,
-    wd_state,
-    inv_limits,
-    weights,
-    control_steps,
-    max_control_steps,
-    geometry,
-    speed_kmh,
-    bridge_scale,
-    plan,
-    low,
-    high,
-    scale,
-    history,
-    obs,
-    terms,
-    terminated,
-    truncated,
-    gap_max,
-):
-    """A whole SuspensionTask.step in one call: clip the actions, scale them to forces on the
-    primary elements, :func:`control_step`, then :func:`task_post`.
-
-    The engine arguments are those of control_step (``control`` is scratch here, filled from
-    ``action_in``), the rest those of task_post; ``action_out`` receives the clipped actions
-    and ``v_start`` the vehicle velocities before the step.
-    """
-    n_b, na = action_in.shape
-    npr = control.shape[1]
-    nv = v_start.shape[1]
-    for b in range(n_b):
-        for j in range(npr):
-            control[b, j] = 0.0
-        for j in range(na):
-            x = min(max(action_in[b, j], -1.0), 1.0)
-            action_out[b, j] = x
-            control[b, j] = x * force_limit
-        for k in range(nv):
-            v_start[b, k] = v[b, n + k]
-    _advance_range(
-        0,
-        n_b,
-        n_sub,
-        dt,
-        coef,
-        t,
-        steps,
-        speed,
-        wind_speed,
-        x_start,
-        contact_x,
-        table,
-        grid_scale,
-        rough_vals,
-        rough_slopes,
-        rough_x0,
-        rough_dx,
-        rails,
-        wind_u,
-        wind_dt,
-        yaw_deg,
-        yaw_coeff,
-        half_rho,
-        aero_map,
-        bridge_force,
-        kp,
-        cp,
-        cr,
-        use_rate,
-        static_load,
-        e_map,
-        mass_v,
-        damp_v,
-        lam,
-        damp_g,
-        p,
-        pt,
-        wm,
-        a_vv_inv,
-        control,
-        u,
-        v,
-        a,
-        out_phi,
-        out_irr,
-        out_rate,
-        out_wind,
-        out_gap,
-        out_gap_rate,
-    )
-    task_post(
-        u,
-        v,
-        v_start,
-        a,
-        n,
-        control_dt,
-        axes,
-        wk_sos,
-        wk_state,
-        wd_sos,
-        wd_state,
-        out_gap,
-        out_gap_rate,
-        inv_limits,
-        action_out,
-        weights,
-        control_steps,
-        max_control_steps,
-        geometry,
-        speed,
-        speed_kmh,
-        t,
-        bridge_scale,
-        plan,
-        low,
-        high,
-        scale,
-        history,
-        obs,
-        terms,
-        terminated,
-        truncated,
-        gap_max,
-    )
-
-
-@njit(cache=True)
 def task_step_packed(  # pragma: no cover - compiled
     n_sub,
     ints,
@@ -939,14 +754,16 @@ def task_step_packed(  # pragma: no cover - compiled
     truncated,
     gap_max,
 ):
-    """:func:`task_step` with its constant arguments packed into a few flat arrays.
+    """A whole SuspensionTask.step in one call: clip the actions, scale them to forces on the
+    primary elements, the substeps of :func:`control_step`, then :func:`task_post`.
 
-    numba's dispatch costs some 80 ns per argument (type check and unboxing), which for the 75
-    of task_step was a third of a single environment's step. Here the constants of the task
-    (``ints``, ``consts``: see ``SuspensionTask._packed_constants`` for the order), the
-    per-member constants of the coupled system (``members``: ``CoupledSystem.member_buffer``,
-    in MEMBER_FIELDS order) and the scratch arrays (``scratch``) come as flat arrays and are
-    viewed here in their shapes; the arithmetic is task_step's.
+    numba's dispatch costs some 50 ns per array argument (type check and unboxing), and the
+    arrays of those two functions are some 75. So the constants of the task (``ints``,
+    ``consts``: see ``SuspensionTask._packed_constants`` for the order), the per-member
+    constants of the coupled system (``members``: ``CoupledSystem.member_buffer``, in
+    MEMBER_FIELDS order) and the scratch arrays (``scratch``: the control forces, the vehicle
+    velocities before the step and control_step's outputs) come as flat arrays and are viewed
+    here in their shapes. ``action_out`` receives the clipped actions.
     """
     n, nc, ny, n_grid, n_obs = ints[0], ints[1], ints[2], ints[3], ints[4]
     ns_wk, ns_wd, n_gap = ints[5], ints[6], ints[7]
@@ -1040,12 +857,21 @@ def task_step_packed(  # pragma: no cover - compiled
     out_gap = scratch[k : k + b * npr].reshape((b, npr))
     k += b * npr
     out_gap_rate = scratch[k : k + b * npr].reshape((b, npr))
-    task_step(
+    # Clipped actions to forces on the primary elements; the velocities before the step.
+    na = action_in.shape[1]
+    for i in range(b):
+        for j in range(npr):
+            control[i, j] = 0.0
+        for j in range(na):
+            x = min(max(action_in[i, j], -1.0), 1.0)
+            action_out[i, j] = x
+            control[i, j] = x * force_limit
+        for j in range(nv):
+            v_start[i, j] = v[i, n + j]
+    _advance_range(
+        0,
+        b,
         n_sub,
-        force_limit,
-        action_in,
-        action_out,
-        v_start,
         dt,
         coef,
         t,
@@ -1092,6 +918,12 @@ def task_step_packed(  # pragma: no cover - compiled
         out_wind,
         out_gap,
         out_gap_rate,
+    )
+    task_post(
+        u,
+        v,
+        v_start,
+        a,
         n,
         control_dt,
         axes,
@@ -1099,12 +931,17 @@ def task_step_packed(  # pragma: no cover - compiled
         wk_state,
         wd_sos,
         wd_state,
+        out_gap,
+        out_gap_rate,
         inv_limits,
+        action_out,
         weights,
         control_steps,
         max_control_steps,
         geometry,
+        speed,
         speed_kmh,
+        t,
         bridge_scale,
         plan,
         low,

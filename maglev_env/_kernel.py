@@ -41,6 +41,15 @@ except ImportError:  # pragma: no cover
 PARALLEL_MIN_BATCH = 64
 
 
+def chunks_for(batch: int) -> int:
+    """How many chunks a batch is stepped in: 1 (serial) below PARALLEL_MIN_BATCH members or
+    with one thread, else four per thread (for balance), at most one per member."""
+    threads = get_num_threads()
+    if batch < PARALLEL_MIN_BATCH or threads < 2:
+        return 1
+    return min(batch, 4 * threads)
+
+
 @njit(cache=True)
 def _solve_small(m: np.ndarray, x: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """Solve m y = x for a small dense matrix by Gaussian elimination with partial pivoting,
@@ -723,6 +732,7 @@ def task_post(  # pragma: no cover - compiled
 @njit(cache=True)
 def task_step_packed(  # pragma: no cover - compiled
     n_sub,
+    n_chunks,
     ints,
     consts,
     members,
@@ -763,7 +773,8 @@ def task_step_packed(  # pragma: no cover - compiled
     constants of the coupled system (``members``: ``CoupledSystem.member_buffer``, in
     MEMBER_FIELDS order) and the scratch arrays (``scratch``: the control forces, the vehicle
     velocities before the step and control_step's outputs) come as flat arrays and are viewed
-    here in their shapes. ``action_out`` receives the clipped actions.
+    here in their shapes. ``action_out`` receives the clipped actions. ``n_chunks > 1`` runs
+    the substeps as :func:`control_step_parallel` (bit-identical to the serial loop).
     """
     n, nc, ny, n_grid, n_obs = ints[0], ints[1], ints[2], ints[3], ints[4]
     ns_wk, ns_wd, n_gap = ints[5], ints[6], ints[7]
@@ -868,57 +879,109 @@ def task_step_packed(  # pragma: no cover - compiled
             control[i, j] = x * force_limit
         for j in range(nv):
             v_start[i, j] = v[i, n + j]
-    _advance_range(
-        0,
-        b,
-        n_sub,
-        dt,
-        coef,
-        t,
-        steps,
-        speed,
-        wind_speed,
-        x_start,
-        contact_x,
-        table,
-        grid_scale,
-        rough_vals,
-        rough_slopes,
-        rough_x0,
-        rough_dx,
-        rails,
-        wind_u,
-        wind_dt,
-        yaw_deg,
-        yaw_coeff,
-        half_rho,
-        aero_map,
-        bridge_force,
-        kp,
-        cp,
-        cr,
-        use_rate,
-        static_load,
-        e_map,
-        mass_v,
-        damp_v,
-        lam,
-        damp_g,
-        p,
-        pt,
-        wm,
-        a_vv_inv,
-        control,
-        u,
-        v,
-        a,
-        out_phi,
-        out_irr,
-        out_rate,
-        out_wind,
-        out_gap,
-        out_gap_rate,
-    )
+    if n_chunks > 1:  # members in chunks on numba's threads (see PARALLEL_MIN_BATCH)
+        control_step_parallel(
+            n_chunks,
+            n_sub,
+            dt,
+            coef,
+            t,
+            steps,
+            speed,
+            wind_speed,
+            x_start,
+            contact_x,
+            table,
+            grid_scale,
+            rough_vals,
+            rough_slopes,
+            rough_x0,
+            rough_dx,
+            rails,
+            wind_u,
+            wind_dt,
+            yaw_deg,
+            yaw_coeff,
+            half_rho,
+            aero_map,
+            bridge_force,
+            kp,
+            cp,
+            cr,
+            use_rate,
+            static_load,
+            e_map,
+            mass_v,
+            damp_v,
+            lam,
+            damp_g,
+            p,
+            pt,
+            wm,
+            a_vv_inv,
+            control,
+            u,
+            v,
+            a,
+            out_phi,
+            out_irr,
+            out_rate,
+            out_wind,
+            out_gap,
+            out_gap_rate,
+        )
+    else:
+        _advance_range(
+            0,
+            b,
+            n_sub,
+            dt,
+            coef,
+            t,
+            steps,
+            speed,
+            wind_speed,
+            x_start,
+            contact_x,
+            table,
+            grid_scale,
+            rough_vals,
+            rough_slopes,
+            rough_x0,
+            rough_dx,
+            rails,
+            wind_u,
+            wind_dt,
+            yaw_deg,
+            yaw_coeff,
+            half_rho,
+            aero_map,
+            bridge_force,
+            kp,
+            cp,
+            cr,
+            use_rate,
+            static_load,
+            e_map,
+            mass_v,
+            damp_v,
+            lam,
+            damp_g,
+            p,
+            pt,
+            wm,
+            a_vv_inv,
+            control,
+            u,
+            v,
+            a,
+            out_phi,
+            out_irr,
+            out_rate,
+            out_wind,
+            out_gap,
+            out_gap_rate,
+        )
     task_post(
         u,
         v,

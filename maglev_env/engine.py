@@ -400,9 +400,9 @@ class CrossingEngine:
         out_wind = np.empty(b)
         out_gap = np.empty((b, npr))
         out_gap_rate = np.empty((b, npr))
-        threads = _kernel.get_num_threads()
-        if b >= _kernel.PARALLEL_MIN_BATCH and threads > 1:
-            step = functools.partial(_kernel.control_step_parallel, min(b, 4 * threads))
+        chunks = _kernel.chunks_for(b)
+        if chunks > 1:
+            step = functools.partial(_kernel.control_step_parallel, chunks)
         else:
             step = _kernel.control_step
         step(

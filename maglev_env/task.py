@@ -541,6 +541,7 @@ class SuspensionTask:
         truncated = np.empty(b, dtype=np.bool_)
         _kernel.task_step_packed(
             self.n_sub,
+            _kernel.chunks_for(b),
             ints,
             consts,
             sysm.member_buffer,

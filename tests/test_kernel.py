@@ -144,3 +144,26 @@ def test_parallel_kernel_equals_serial_kernel_to_the_bit() -> None:
     np.testing.assert_array_equal(par.state.u, ref.state.u)
     np.testing.assert_array_equal(par.state.a, ref.state.a)
     assert np.abs(ref.state.u).max() > 0
+
+
+def test_threaded_task_step_equals_numpy_task_step() -> None:
+    from maglev_env import _kernel
+    from maglev_env.task import SuspensionTask, TaskConfig
+
+    b = _kernel.PARALLEL_MIN_BATCH
+    config = TaskConfig(speed_kmh=(60.0, 140.0), wind_speed=(0.0, 25.0))
+    tasks = [SuspensionTask(config, batch_size=b) for _ in range(2)]
+    ref, fast = tasks
+    ref.use_kernel = False
+    rngs = [[np.random.default_rng(s) for s in range(b)] for _ in range(2)]
+    for task, gens in zip(tasks, rngs, strict=True):
+        for i in range(b):
+            task.reset_member(i, gens[i])
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        action = rng.uniform(-1.0, 1.0, (b, 6))
+        out_ref = ref.step(action, rngs[0], np.ones(b, bool))
+        out_fast = fast.step(action, rngs[1], np.ones(b, bool))
+        np.testing.assert_allclose(out_fast[0], out_ref[0], rtol=1e-12, atol=1e-12)
+        for key in out_ref[1]:
+            np.testing.assert_allclose(out_fast[1][key], out_ref[1][key], rtol=1e-12, atol=1e-15)

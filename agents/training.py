@@ -343,13 +343,18 @@ def learning_curve(out: Path) -> Path | None:
     evals = out / "evaluations.npz"
     if evals.is_file():
         ev = np.load(evals)
+        results = ev["results"]
+        mean = results.mean(axis=1)
+        # The range of the episodes, not a standard deviation: one gap termination among a
+        # few evaluation crossings makes a symmetric band meaningless.
         ax.errorbar(
             ev["timesteps"],
-            ev["results"].mean(axis=1),
-            yerr=ev["results"].std(axis=1),
+            mean,
+            yerr=np.stack([mean - results.min(axis=1), results.max(axis=1) - mean]),
             fmt="o-",
             color="tab:red",
-            label="evaluation (held-out seeds)",
+            capsize=3,
+            label="evaluation (held-out seeds): mean, min-max",
         )
     cfg = yaml.safe_load((out / "config.yml").read_text())
     ax.set_xlabel("environment steps")

@@ -28,8 +28,11 @@ moment shift the gaps by millimetres, which EMS gap controllers take out by inte
 and w_k the state of the env's own discrete ISO 2631-1 Wk filter (maglev_env.metrics
 .weighting_sos at 1 / dt) fed with the mean cabin heave acceleration over the step,
 a_mean,k = e_h^T (v_k+1 - v_k) / dt = e_h^T ((A_d - I) x_k + B_d a_k) / dt, exactly what the
-env's comfort reward filters (Wd on the sway with guidance control). The cost per step is the
-env's reward without its termination term (SuspensionTask, reward terms) with scales:
+env's comfort reward filters (Wd on the sway with guidance control). The cost per step has the
+form of the env's reward without its termination term (SuspensionTask, reward terms), with the
+design's own reference weights (DESIGN_WEIGHTS: w_comfort 1, w_gap 0.5, w_effort 0.05,
+a_ref 0.315 m/s^2, fixed, so that a controller does not change when an environment's reward
+weights do; the recorded sweep's scales are relative to them) and scales:
 
     comfort_scale w_comfort (a_wz^2 + a_wy^2) / a_ref^2 + gap_scale w_gap mean((g / g_lim)^2)
     + int_scale w_gap mean((iota / (g_lim T_i))^2) + effort_scale w_effort mean(a^2),
@@ -87,6 +90,9 @@ N_DOF = 11
 RAIL_CORNER_HZ = 0.05  # eps / 2 pi: the rail position model's leak
 WIND_CORNER_HZ = 0.2  # w_w / 2 pi: median frequency of the gust forces at the vehicle
 INTEGRAL_TIME_S = 1.0  # T_i of the integral cost
+# Reference weights of the design cost (module docstring): the reward weights of the
+# environments' first version, on which the recorded sweep (agents/tuned/lqr.md) was run.
+DESIGN_WEIGHTS = {"w_comfort": 1.0, "w_gap": 0.5, "w_effort": 0.05, "comfort_ref_m_s2": 0.315}
 
 
 def _sos_state_space(sos: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -278,7 +284,7 @@ def design_lqr(
     n = a.shape[0]
 
     cost_rows: list[tuple[FloatArray, FloatArray]] = []  # (C_z rows over X, D_z rows)
-    w_c = comfort_scale * config.w_comfort / config.comfort_ref_m_s2**2
+    w_c = comfort_scale * DESIGN_WEIGHTS["w_comfort"] / DESIGN_WEIGHTS["comfort_ref_m_s2"] ** 2
     off = n_p + n_int
     comfort = [(wk, HEAVE, n_wk)] + ([(wd, SWAY, n_wd)] if guidance else [])
     for filt, dof, nf in comfort:
@@ -293,16 +299,16 @@ def design_lqr(
         cz[0, off : off + nf] = fc[0]
         cost_rows.append((np.sqrt(w_c) * cz, np.sqrt(w_c) * fd[0, 0] * du[None, :]))
         off += nf
-    w_g = gap_scale * config.w_gap / ng / config.gap_limit_m**2
+    w_g = gap_scale * DESIGN_WEIGHTS["w_gap"] / ng / config.gap_limit_m**2
     cz = np.zeros((ng, n))
     cz[:, :n_p] = gap_x
     cost_rows.append((np.sqrt(w_g) * cz, np.zeros((ng, n_u))))
     if n_int:
-        w_i = int_scale * config.w_gap / ng / (config.gap_limit_m * INTEGRAL_TIME_S) ** 2
+        w_i = int_scale * DESIGN_WEIGHTS["w_gap"] / ng / (config.gap_limit_m * INTEGRAL_TIME_S) ** 2
         cz = np.zeros((n_int, n))
         cz[:, n_p : n_p + n_int] = np.eye(n_int)
         cost_rows.append((np.sqrt(w_i) * cz, np.zeros((n_int, n_u))))
-    w_e = effort_scale * config.w_effort / n_u
+    w_e = effort_scale * DESIGN_WEIGHTS["w_effort"] / n_u
     cost_rows.append((np.zeros((n_u, n)), np.sqrt(w_e) * np.eye(n_u)))
     c_z = np.vstack([r[0] for r in cost_rows])
     d_z = np.vstack([r[1] for r in cost_rows])

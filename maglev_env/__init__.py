@@ -3,8 +3,8 @@
 The physics follows Kwon, Lee, Moon and Kim (2008), "Dynamic interaction analysis of urban transit
 maglev vehicle and guideway suspension bridge subjected to gusty wind", Engineering Structures 30,
 3445-3456. The physics core (every module outside ``maglev_env.envs``) uses numpy and scipy only;
-importing the package registers the Gymnasium environments ``MaglevBridge-v0`` and
-``MaglevGround-v0``.
+importing the package registers the Gymnasium environments ``MaglevBridge-v1`` and
+``MaglevGround-v1`` (and their first versions, ``-v0``).
 """
 
 from .bridge import BridgeFileError, ModalBridge, paper_bridge

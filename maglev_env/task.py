@@ -9,18 +9,34 @@ the force limit and added to the passive EMS forces of the primary elements (Eq.
 ``G^T u``, reaction on the guideway); the engine then takes ``control_dt / physics_dt`` Newmark
 steps.
 
-Reward (all terms <= 0, each reported in ``info``, reward = their sum):
+Reward (all terms <= 0, each reported in ``info``, reward = their sum). The objective is the
+mission of the environment: a quiet cabin with the magnet gaps kept safe. Comfort is the term that
+ranks controllers; the gap band is a constraint; the gap and effort terms are small shaping terms:
 
 - ``reward_comfort = -w_comfort (a_wz^2 + a_wy^2) / a_ref^2``: ISO 2631-1 Wk-weighted vertical and
   Wd-weighted lateral cabin acceleration (online filters of :mod:`maglev_env.metrics` at the
   control rate, fed with the mean acceleration over the control step, Delta v / control_dt, which
-  is exact and anti-aliases the physics-rate signal); a_ref = 0.315 m/s^2, the ISO 2631-1
-  "not uncomfortable" threshold, so the term is about -1 at that level;
+  is exact and anti-aliases the physics-rate signal); a_wz^2 + a_wy^2 is the square of the
+  point vibration total value of ISO 2631-1 (8.2, comfort: k = 1 on every axis; the
+  fore-and-aft axis is not modelled). a_ref = 0.315 m/s^2, the ISO 2631-1 "not uncomfortable"
+  threshold, so the term is about -1 at that level. Its sum over a crossing is
+  -w_comfort N (Wk-RMS^2 + Wd-RMS^2) / a_ref^2, so a higher return is a quieter cabin;
 - ``reward_gap = -w_gap mean_j (d_j / d_limit)^2``: vertical (and lateral, with guidance) gap
-  deviations relative to the safe band half-width;
-- ``reward_effort = -w_effort mean(action^2)``;
+  deviations relative to the safe band half-width. Default w_gap = 0.01: a gentle pull towards
+  the nominal gap that helps learning (a policy starting at random meets the band edge less
+  often) without outweighing comfort (the gap use of a good active suspension, about 6 mm in
+  a 10 mm band, costs a tenth of the comfort term: skyhook on the ground at 100 km/h has
+  mean (d_j / d_limit)^2 = 0.045, 0.00045 per step, against a comfort term of 0.006);
+- ``reward_effort = -w_effort mean(action^2)``, default 0.001: keeps unused actuators at rest;
 - ``reward_termination = -termination_cost * (control steps left in the crossing)`` on the step
-  that ends an episode by a gap leaving its safe band, so ending early never pays.
+  that ends an episode by a gap leaving its safe band, so ending early never pays: with the
+  default 5 per step it is some 40 times the comfort cost of the roughest crossing. With
+  ``terminate_on_band_exit=False`` (an evaluation option: every controller runs the whole
+  crossing) the episode goes on and each step outside the band costs ``termination_cost``.
+
+The first environment version (``*-v0``) weighted the gap by 0.5 and the effort by 0.05: the
+passive vehicle then earned a better return than active controllers that halve the cabin
+acceleration, so an agent learnt to hold the gap instead of quieting the cabin.
 """
 
 from __future__ import annotations
@@ -41,6 +57,9 @@ Range = float | tuple[float, float]
 
 CONTROL_MODES = ("heave", "heave+guidance")
 REWARD_NAMES = ("reward_comfort", "reward_gap", "reward_effort", "reward_termination")
+# Reward weights of the first environment version (registered as MaglevBridge-v0 and
+# MaglevGround-v0); the TaskConfig defaults are those of the current version.
+V0_REWARD = {"w_gap": 0.5, "w_effort": 0.05}
 OBSERVATION_MODES = ("sensors", "full")
 
 # Observation channels: (scale that brings the channel to order one, measuring range in the
@@ -83,7 +102,7 @@ class TaskConfig:
     """Everything the control task adds to the simulator.
 
     Attributes:
-        on_bridge: the flexible bridge (True, MaglevBridge-v0) or rigid ground (MaglevGround-v0).
+        on_bridge: the flexible bridge (True, MaglevBridge-v1) or rigid ground (MaglevGround-v1).
         speed_kmh: vehicle speed, a number or a (low, high) range sampled uniformly at reset.
         wind_speed: mean wind speed (m/s), number or range, within [0, 30].
         load: payload fraction (0 empty .. 1 fully loaded), number or range.
@@ -104,8 +123,15 @@ class TaskConfig:
         lateral_gap_limit_m: the same for the lateral deviation of the magnets from the rail
             (m), checked with guidance control; 20 mm, the lateral sensor range (the mean side
             force of a 20 m/s crosswind alone deflects the guidance springs by 10-13 mm).
-        w_comfort, w_gap, w_effort: reward weights; comfort_ref_m_s2 the acceleration scale.
+        w_comfort, w_gap, w_effort: reward weights (module docstring: comfort ranks the
+            controllers, the gap and effort terms are small); comfort_ref_m_s2 the
+            acceleration scale.
         termination_cost: reward per remaining control step charged at a gap termination.
+        terminate_on_band_exit: end the episode when a gap leaves its band (True, training).
+            False lets every crossing run to its end, so that controllers are compared over
+            the same stretch of track: a step outside the band is then recorded
+            (``band_exit``) and costs termination_cost. The linearised EMS model has no magnet
+            contact, so the motion past the band edge is that of the linear model.
         simulation: the simulator configuration (its dt_s is replaced by physics_dt).
     """
 
@@ -123,15 +149,17 @@ class TaskConfig:
     gap_limit_m: float = 0.010
     lateral_gap_limit_m: float = 0.020
     w_comfort: float = 1.0
-    w_gap: float = 0.5
-    w_effort: float = 0.05
+    w_gap: float = 0.01
+    w_effort: float = 0.001
     comfort_ref_m_s2: float = 0.315
     termination_cost: float = 5.0
+    terminate_on_band_exit: bool = True
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.on_bridge, bool):
-            raise ValueError(f"on_bridge must be True or False, got {self.on_bridge!r}")
+        for flag in ("on_bridge", "terminate_on_band_exit"):
+            if not isinstance(getattr(self, flag), bool):
+                raise ValueError(f"{flag} must be True or False, got {getattr(self, flag)!r}")
         object.__setattr__(
             self, "speed_kmh", _as_range("speed_kmh", self.speed_kmh, 1.0, 200.0, "km/h")
         )
@@ -272,6 +300,7 @@ class SuspensionTask:
         self.wd = OnlineWeighting("Wd", fs, (batch_size,))
         self.prev_action = np.zeros((batch_size, self.n_actions))
         self.last_gap_max = np.zeros(batch_size)
+        self.last_band_exit = np.zeros(batch_size, dtype=bool)  # a gap outside its band
         n_gap = self.nc if cfg.control == "heave" else 2 * self.nc
         limits = np.full(n_gap, cfg.gap_limit_m)
         limits[self.nc :] = cfg.lateral_gap_limit_m
@@ -441,7 +470,7 @@ class SuspensionTask:
         """
         engine = self.engine
         if self.use_kernel and engine.use_kernel and self.config.sensor_noise_std == 0.0:
-            return self._step_kernel(action)
+            return self._band_rule(*self._step_kernel(action))
         n = engine.system.n_bridge
         action = np.clip(action, -1.0, 1.0)
         forces = self.control_forces(action)
@@ -471,7 +500,24 @@ class SuspensionTask:
         frames = self._frames(members, inp, mean_acc, None, rngs, active)
         self.history = np.concatenate([self.history[:, 1:], frames[:, None, :]], axis=1)
         obs = self.history.reshape(self.batch, -1).copy()
-        return obs, terms, terminated, truncated
+        return self._band_rule(obs, terms, terminated, truncated)
+
+    def _band_rule(
+        self,
+        obs: FloatArray,
+        terms: dict[str, FloatArray],
+        exited: FloatArray,
+        truncated: FloatArray,
+    ) -> tuple[FloatArray, dict[str, FloatArray], FloatArray, FloatArray]:
+        """Apply ``terminate_on_band_exit`` to a step whose band exits ended the episode."""
+        self.last_band_exit = exited.copy()
+        if self.config.terminate_on_band_exit:
+            return obs, terms, exited, truncated
+        # Run on: the exit costs termination_cost for this step only, the end of the route
+        # truncates as for any member.
+        terms["reward_termination"] = -self.config.termination_cost * exited.astype(float)
+        truncated = self.control_steps >= self.max_control_steps
+        return obs, terms, np.zeros_like(exited), truncated
 
     def _packed_constants(self) -> tuple[np.ndarray, FloatArray]:
         """(ints, consts) of :func:`maglev_env._kernel.task_step_packed`, in its order."""

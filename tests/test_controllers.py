@@ -45,7 +45,7 @@ def test_single_env_rollout(name: str) -> None:
     # Guidance control at the default 20 m/s starts beyond the lateral band: 10 m/s here.
     extra: dict[str, Any] = {"wind_speed": 10.0} if name.endswith("guidance") else {}
     env = gymnasium.make(
-        "MaglevBridge-v0", observation=observation, control=_control(name), **extra
+        "MaglevBridge-v1", observation=observation, control=_control(name), **extra
     )
     ctrl = make(cast(MaglevBridgeEnv, env.unwrapped).task.config)
     obs, _ = env.reset(seed=3)
@@ -63,7 +63,7 @@ def test_single_env_rollout(name: str) -> None:
 @pytest.mark.parametrize("name", ["skyhook", "lqr", "lqg"])
 def test_vector_env_rollout(name: str) -> None:
     observation, make = CONTROLLERS[name]
-    env = gymnasium.make_vec("MaglevBridge-v0", num_envs=3, observation=observation)
+    env = gymnasium.make_vec("MaglevBridge-v1", num_envs=3, observation=observation)
     ctrl = make(cast(MaglevBridgeVectorEnv, env.unwrapped).task.config)
     obs, _ = env.reset(seed=7)
     ctrl.reset()

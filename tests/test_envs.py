@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import pickle
 import warnings
 from pathlib import Path
@@ -45,7 +46,7 @@ def _rollout(env: gymnasium.Env, seed: int, n: int, action_seed: int = 0) -> np.
     return np.asarray(out)
 
 
-@pytest.mark.parametrize("env_id", ["MaglevBridge-v0", "MaglevGround-v0"])
+@pytest.mark.parametrize("env_id", ["MaglevBridge-v1", "MaglevGround-v1"])
 def test_gymnasium_checker_without_warnings(env_id: str) -> None:
     from gymnasium.utils.env_checker import check_env
 
@@ -79,7 +80,7 @@ def test_sb3_checker_without_warnings() -> None:
 
 
 def test_make_step_and_spaces() -> None:
-    env = gymnasium.make("MaglevBridge-v0")
+    env = gymnasium.make("MaglevBridge-v1")
     obs, info = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     assert info["speed_kmh"] == 100.0 and info["wind_speed"] == 20.0
@@ -94,7 +95,7 @@ def test_registration_is_idempotent() -> None:
     register_envs()
     register_envs()
     assert dict(gymnasium.registry).keys() == before.keys()
-    assert "MaglevBridge-v0" in gymnasium.registry and "MaglevGround-v0" in gymnasium.registry
+    assert "MaglevBridge-v1" in gymnasium.registry and "MaglevGround-v1" in gymnasium.registry
     assert maglev_env.__version__
 
 
@@ -214,14 +215,14 @@ def test_vector_env_equals_single_envs_with_autoreset() -> None:
 
 
 def test_make_vec_uses_the_native_vector_env() -> None:
-    vec = gymnasium.make_vec("MaglevBridge-v0", num_envs=4)
+    vec = gymnasium.make_vec("MaglevBridge-v1", num_envs=4)
     assert isinstance(vec.unwrapped, MaglevBridgeVectorEnv)
     obs, _ = vec.reset(seed=0)
     assert obs.shape == (4, vec.single_observation_space.shape[0])
     obs, rew, _term, _trunc, info = vec.step(vec.action_space.sample())
     assert obs.dtype == np.float32 and rew.shape == (4,)
     assert "reward_comfort" in info and info["_reward_comfort"].all()
-    ground = gymnasium.make_vec("MaglevGround-v0", num_envs=2)
+    ground = gymnasium.make_vec("MaglevGround-v1", num_envs=2)
     assert not ground.unwrapped.task.config.on_bridge
 
 
@@ -295,7 +296,7 @@ def test_gymnasium_checker_with_render() -> None:
     pytest.importorskip("matplotlib")
     from gymnasium.utils.env_checker import check_env
 
-    env = gymnasium.make("MaglevBridge-v0", render_mode="rgb_array")
+    env = gymnasium.make("MaglevBridge-v1", render_mode="rgb_array")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(env.unwrapped)
@@ -347,7 +348,7 @@ def test_record_video_writes_a_file(tmp_path: Path) -> None:
     from gymnasium.wrappers import RecordVideo
 
     env = RecordVideo(
-        gymnasium.make("MaglevBridge-v0", render_mode="rgb_array", wind_speed=10.0),
+        gymnasium.make("MaglevBridge-v1", render_mode="rgb_array", wind_speed=10.0),
         video_folder=str(tmp_path / "videos"),
         episode_trigger=lambda e: True,
         video_length=20,
@@ -383,3 +384,57 @@ def test_observation_layout_names_the_channels(kwargs: dict) -> None:
     np.testing.assert_array_equal(obs[start:stop], 0.0)
     # The controllers' layout is the same table.
     assert ObservationLayout.from_config(task.config).slices == layout
+
+
+@pytest.mark.parametrize("env_id", ["MaglevBridge-v1", "MaglevGround-v1"])
+def test_versions_differ_only_in_their_reward_weights(env_id: str) -> None:
+    old_id = env_id.replace("-v1", "-v0")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # Gymnasium flags the old version
+        old = gymnasium.make(old_id).unwrapped.task.config
+    new = gymnasium.make(env_id).unwrapped.task.config
+    assert (old.w_gap, old.w_effort) == (0.5, 0.05)
+    assert (new.w_gap, new.w_effort) == (0.01, 0.001)
+    assert dataclasses.replace(old, w_gap=new.w_gap, w_effort=new.w_effort) == new
+    vec = gymnasium.make_vec(old_id, num_envs=2)
+    assert vec.unwrapped.task.config.w_gap == 0.5  # the vector entry point gets them too
+
+
+def test_band_exit_without_termination_runs_the_whole_crossing() -> None:
+    # In 30 m/s of wind the passive vehicle leaves the gap band early in the crossing: with
+    # the default rule the episode ends there; with terminate_on_band_exit=False it runs to
+    # the end of the route, and every step outside the band is flagged and costs
+    # termination_cost.
+    kwargs = {"speed_kmh": 140.0, "wind_speed": 30.0, "termination_cost": 5.0}
+    stop = MaglevBridgeEnv(**kwargs)
+    stop.reset(seed=3)
+    steps = 0
+    while True:
+        _, _, term, trunc, info = stop.step(np.zeros(6))
+        steps += 1
+        if term or trunc:
+            break
+    assert term and not trunc and info["band_exit"]
+    left = stop.task.max_control_steps[0] - steps
+    assert info["reward_termination"] == pytest.approx(-5.0 * left)
+
+    run_on = MaglevBridgeEnv(terminate_on_band_exit=False, **kwargs)
+    run_on.reset(seed=3)
+    exits, n = 0, 0
+    while True:
+        _, _, term, trunc, info = run_on.step(np.zeros(6))
+        n += 1
+        assert not term
+        assert info["reward_termination"] == (-5.0 if info["band_exit"] else 0.0)
+        exits += info["band_exit"]
+        if n == steps:
+            assert info["band_exit"]  # the same crossing: the exit comes at the same step
+        if trunc:
+            break
+    assert n == run_on.task.max_control_steps[0] > steps
+    assert exits > 0
+
+
+def test_terminate_on_band_exit_must_be_a_bool() -> None:
+    with pytest.raises(ValueError, match="terminate_on_band_exit must be True or False"):
+        MaglevBridgeEnv(terminate_on_band_exit=0)

@@ -45,6 +45,7 @@ def _info(
     return {
         **terms,
         "gap_deviation_max": gap_max,
+        "band_exit": task.last_band_exit.copy(),
         "speed_kmh": e.speed_kmh.copy(),
         "wind_speed": e.wind_speed.copy(),
         "load": e.load.copy(),
@@ -64,7 +65,8 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     wind (the bridge responds by mode superposition, the vehicle through its EMS magnets). The
     agent modulates the magnet forces of the six bogies on top of the passive (linearised) EMS
     to keep the cabin quiet while the magnet gaps stay in their safe band. ``MaglevGround-v0``
-    is the same task on a rigid guideway.
+    is the same task on a rigid guideway. ``MaglevBridge-v1`` and ``MaglevGround-v1`` are the
+    current versions; ``-v0`` keeps the first version's reward weights.
 
     ## Action Space
 
@@ -105,15 +107,25 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Rewards
 
-    reward = reward_comfort + reward_gap + reward_effort + reward_termination (each in ``info``):
+    The objective is a quiet cabin with the magnet gaps kept safe: a higher return is a lower
+    ISO 2631-1 weighted cabin acceleration, and leaving the gap band is a failure whose cost is
+    never worth taking. reward = reward_comfort + reward_gap + reward_effort +
+    reward_termination (each in ``info``):
 
     - ``reward_comfort = -w_comfort (a_wz^2 + a_wy^2) / 0.315^2`` with a_wz, a_wy the ISO 2631-1
-      Wk (vertical) and Wd (lateral) weighted cabin accelerations (online filters);
-    - ``reward_gap = -w_gap mean((gap deviation / its band half-width)^2)``;
-    - ``reward_effort = -w_effort mean(action^2)``;
-    - ``reward_termination = -termination_cost x (control steps left)`` when a gap leaves its band.
+      Wk (vertical) and Wd (lateral) weighted cabin accelerations (online filters): the term
+      that ranks controllers (its sum over a crossing is -N (Wk-RMS^2 + Wd-RMS^2) / 0.315^2);
+    - ``reward_gap = -w_gap mean((gap deviation / its band half-width)^2)``: a small pull
+      towards the nominal gap that helps learning (a tenth of the comfort term or less for a
+      good active suspension);
+    - ``reward_effort = -w_effort mean(action^2)``: keeps unused actuators at rest;
+    - ``reward_termination = -termination_cost x (control steps left)`` when a gap leaves its
+      band, so that ending a crossing early never pays (about 40 times the comfort cost per
+      step of the roughest crossing); with ``terminate_on_band_exit=False``,
+      ``-termination_cost`` on every step outside the band.
 
-    Defaults: w_comfort 1, w_gap 0.5, w_effort 0.05, termination_cost 5.
+    Defaults: w_comfort 1, w_gap 0.01, w_effort 0.001, termination_cost 5 (``-v0``: w_gap 0.5,
+    w_effort 0.05).
 
     ## Starting State
 
@@ -130,6 +142,10 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
       (20 mm).
     - Truncation: the vehicle reaches the end of the route (100 m past the bridge), or
       ``max_episode_steps`` (10000 control steps, 100 s) when made with ``gymnasium.make``.
+    - With ``terminate_on_band_exit=False`` (for evaluation: every controller is measured on the
+      same whole crossing) a band exit does not end the episode; ``info["band_exit"]`` marks
+      the steps with a gap outside its band. The EMS is linearised, so the motion computed
+      past the band edge (magnet contact, loss of levitation) is that of the linear model.
 
     ## Arguments
 
@@ -147,15 +163,19 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     | control_dt | 0.01 | agent step (s), at most 0.02 |
     | gap_limit_m | 0.010 | safe band half-width of the gap deviation (m), <= nominal gap |
     | lateral_gap_limit_m | 0.020 | lateral band half-width with guidance control (m) |
-    | w_comfort, w_gap, w_effort | 1, 0.5, 0.05 | reward weights |
+    | w_comfort, w_gap, w_effort | 1, 0.01, 0.001 | reward weights (v0: 1, 0.5, 0.05) |
     | comfort_ref_m_s2, termination_cost | 0.315, 5 | reward scales |
+    | terminate_on_band_exit | True | end the episode at a gap band exit (False: evaluation) |
     | simulation | SimulationConfig() | all simulator parameters |
     | bridge | None | ModalBridge of another bridge |
     | render_mode | None | "rgb_array" |
 
     ## Version History
 
-    - v0: initial release.
+    - v1: the reward ranks controllers by comfort: w_gap 0.01 and w_effort 0.001 (were 0.5 and
+      0.05, under which the passive vehicle out-earned active suspensions that halve the cabin
+      acceleration); the ``terminate_on_band_exit`` option and ``info["band_exit"]``.
+    - v0: initial release (still registered, with its reward weights).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 25}
@@ -209,6 +229,7 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
         info = {k: float(terms[k][0]) for k in REWARD_TERMS}
         reward = sum(info.values())
         info["gap_deviation_max"] = float(gap_max[0])
+        info["band_exit"] = bool(self.task.last_band_exit[0])
         info["speed_kmh"] = float(e.speed_kmh[0])
         info["wind_speed"] = float(e.wind_speed[0])
         info["load"] = float(e.load[0])
@@ -250,7 +271,7 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
 
 
 class MaglevGroundEnv(MaglevBridgeEnv):
-    """The :class:`MaglevBridgeEnv` task on a rigid guideway (``MaglevGround-v0``)."""
+    """The :class:`MaglevBridgeEnv` task on a rigid guideway (``MaglevGround-v1``)."""
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         super().__init__(render_mode=render_mode, on_bridge=False, **kwargs)
@@ -349,7 +370,7 @@ class MaglevBridgeVectorEnv(VectorEnv):
             obs[i] = self.task.reset_member(int(i), self.rngs[i], self._options)
             self._steps[i] = 0
             reward[i] = 0.0
-            terminated[i] = truncated[i] = False
+            terminated[i] = truncated[i] = info["band_exit"][i] = False
             for k in REWARD_TERMS:
                 info[k][i] = 0.0
         info.update({f"_{k}": active.copy() for k in list(info)})

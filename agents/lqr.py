@@ -51,12 +51,10 @@ controllers therefore interpolate the gains of a ride design and of the main des
 gap envelope of :class:`~agents.skyhook.GapEnvelope` (see _LQRBase); ``ride_scales=None``
 gives the plain single-design LQR.
 
-Estimation (LQGController). The Kalman filter model adds disturbance states: the rail position
-and rate, rho' = sigma - eps rho, sigma' = -w_c sigma + noise (the FRA PSD of the roughness is
-flat in rail rate up to its cutoff: w_c = cutoff x speed; eps = 2 pi 0.05 rad/s keeps rho
-stationary), and the wind forces, f_w' = -w_w f_w + noise (w_w = 2 pi 0.2 rad/s, the median
-frequency of the gust forces at the vehicle). The wind states only keep the vehicle estimates
-unbiased; the control does not feed them forward (the gap feedback and integral resist them).
+Estimation (LQGController): the steady-state Kalman filter of :mod:`maglev_env.estimation`
+(rail position and rate, and wind force disturbance states; the model above is its vehicle
+part). The wind states only keep the vehicle estimates unbiased; the control does not feed them
+forward (the gap feedback and integral resist them).
 """
 
 from __future__ import annotations
@@ -68,11 +66,20 @@ import numpy as np
 import scipy.linalg
 from scipy.signal import cont2discrete
 
-from maglev_env.aero import VehicleAerodynamics
+from maglev_env.estimation import (
+    N_DOF,
+    NOISE_FLOOR,
+    RAIL_CORNER_HZ,
+    WIND_CORNER_HZ,
+    KalmanFilter,
+    PhysicalModel,
+    design_kalman,
+    physical_model,
+    sos_state_space,
+)
 from maglev_env.metrics import weighting_sos
-from maglev_env.roughness import FRAGuidewayPSD
 from maglev_env.task import TaskConfig
-from maglev_env.vehicle import BOGIE0, HEAVE, PITCH, ROLL, SWAY, YAW, utm01_model
+from maglev_env.vehicle import HEAVE, SWAY
 
 from .skyhook import (
     GapEnvelope,
@@ -80,126 +87,31 @@ from .skyhook import (
     ObservationLayout,
     as_batch,
     check_observation,
-    force_limit_n,
 )
 
 FloatArray = np.ndarray
 Filter = tuple[FloatArray, FloatArray, FloatArray, FloatArray]  # (A, B, C, D)
 
-N_DOF = 11
-RAIL_CORNER_HZ = 0.05  # eps / 2 pi: the rail position model's leak
-WIND_CORNER_HZ = 0.2  # w_w / 2 pi: median frequency of the gust forces at the vehicle
+_sos_state_space = sos_state_space  # the name the tests and older code use
+
+__all__ = [
+    "DESIGN_WEIGHTS",
+    "NOISE_FLOOR",
+    "RAIL_CORNER_HZ",
+    "WIND_CORNER_HZ",
+    "KalmanFilter",
+    "LQGController",
+    "LQRController",
+    "LQRDesign",
+    "PhysicalModel",
+    "design_kalman",
+    "design_lqr",
+    "physical_model",
+]
 INTEGRAL_TIME_S = 1.0  # T_i of the integral cost
 # Reference weights of the design cost (module docstring): the reward weights of the
 # environments' first version, on which the recorded sweep (agents/tuned/lqr.md) was run.
 DESIGN_WEIGHTS = {"w_comfort": 1.0, "w_gap": 0.5, "w_effort": 0.05, "comfort_ref_m_s2": 0.315}
-
-
-def _sos_state_space(sos: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """(A, B, C, D) of a cascade of direct-form II transposed biquads (scipy ``sosfilt``):
-    per section y = b0 x + z1, z1 <- b1 x - a1 y + z2, z2 <- b2 x - a2 y."""
-    a_m = np.zeros((0, 0))
-    b_m = np.zeros((0, 1))
-    c_m = np.zeros((1, 0))
-    d_m = np.ones((1, 1))
-    for b0, b1, b2, _, a1, a2 in sos:
-        a_s = np.array([[-a1, 1.0], [-a2, 0.0]])
-        b_s = np.array([[b1 - a1 * b0], [b2 - a2 * b0]])
-        c_s = np.array([[1.0, 0.0]])
-        n = a_m.shape[0]
-        a_new = np.zeros((n + 2, n + 2))
-        a_new[:n, :n] = a_m
-        a_new[n:, :n] = b_s @ c_m
-        a_new[n:, n:] = a_s
-        b_m, c_m = np.vstack([b_m, b_s @ d_m]), np.hstack([b0 * c_m, c_s])
-        a_m, d_m = a_new, b0 * d_m
-    return a_m, b_m, c_m, d_m
-
-
-def _midpoint(value: tuple[float, float]) -> float:
-    return 0.5 * (value[0] + value[1])
-
-
-@dataclass(frozen=True)
-class PhysicalModel:
-    """Continuous x' = A x + B a + G w of x = [q, q', rho, sigma, f_w] (module docstring)."""
-
-    a: FloatArray
-    b: FloatArray
-    g: FloatArray  # noise input: rail-rate and wind-force white noise
-    n_gap: int
-    e_gap: FloatArray  # E_g (n_gap, 11)
-    rail_static: FloatArray  # S = K^-1 E_g^T diag(k_p) (11, n_gap)
-
-    @property
-    def n(self) -> int:
-        return self.a.shape[0]
-
-    def index(self, name: str) -> slice:
-        ng = self.n_gap
-        start, size = {
-            "q": (0, N_DOF),
-            "v": (N_DOF, N_DOF),
-            "rho": (2 * N_DOF, ng),
-            "sigma": (2 * N_DOF + ng, ng),
-            "f_w": (2 * N_DOF + 2 * ng, 4),
-        }[name]
-        return slice(start, start + size)
-
-
-def physical_model(config: TaskConfig) -> PhysicalModel:
-    """The continuous model of ``config`` (payload: the middle of the config's load range)."""
-    sim = config.simulation
-    model = utm01_model(sim.vehicle.with_load(_midpoint(config.load)))  # type: ignore[arg-type]
-    m, c, k = model.rigid_guideway_matrices()
-    ng = config.n_actions  # controlled primary elements: 6 vertical (+ 6 lateral)
-    e = model.primary_map
-    e_gap = e[:ng]
-    kp = model.primary_stiffness[:ng]
-    minv = np.linalg.inv(m)
-    flim = force_limit_n(config)
-    n = 2 * N_DOF + 2 * ng + 4
-    q, v = slice(0, N_DOF), slice(N_DOF, 2 * N_DOF)
-    rho = slice(2 * N_DOF, 2 * N_DOF + ng)
-    sig = slice(rho.stop, rho.stop + ng)
-    fw = slice(sig.stop, sig.stop + 4)
-    speed = _midpoint(config.speed_kmh) / 3.6  # type: ignore[arg-type]
-    psd = sim.roughness.psd
-    cutoff = psd.cutoff_rad_m if isinstance(psd, FRAGuidewayPSD) else FRAGuidewayPSD().cutoff_rad_m
-    w_c = cutoff * speed
-    eps = 2.0 * np.pi * RAIL_CORNER_HZ
-    w_w = 2.0 * np.pi * WIND_CORNER_HZ
-    a = np.zeros((n, n))
-    a[q, v] = np.eye(N_DOF)
-    a[v, q] = -minv @ k
-    a[v, v] = -minv @ c
-    a[v, rho] = minv @ e_gap.T * kp
-    a[v, fw] = minv @ model.aero_map
-    a[rho, rho] = -eps * np.eye(ng)
-    a[rho, sig] = np.eye(ng)
-    a[sig, sig] = -w_c * np.eye(ng)
-    a[fw, fw] = -w_w * np.eye(4)
-    b = np.zeros((n, config.n_actions))
-    b[v] = minv @ e[: config.n_actions].T * flim
-    # Rail rate variance var(r') = integral S(W) (W V)^2 dW over the roughness band (the
-    # spectrum of Kwon et al. 2008, Eq. 11); sigma' = -w_c sigma + w has the stationary
-    # variance q / (2 w_c) for white noise of intensity q (first-order Gauss-Markov process).
-    rough = sim.roughness
-    wgrid = np.geomspace(rough.omega_min, rough.omega_max, 4001)
-    s_r = np.asarray(rough.psd(wgrid)) * rough.amplitude_scale**2
-    var_rate = float(np.trapezoid(s_r * (wgrid * speed) ** 2, wgrid))
-    std_rate = np.full(ng, np.sqrt(max(var_rate, 1e-8)))
-    std_rate[6:] *= 0.05  # lateral rows: guideway motion only (no lateral irregularity)
-    # Wind: stationary std = the mean aerodynamic force at the highest wind speed of the config
-    # (Eq. 8-9) plus 10 % for the gusts, with a 1 kN (kN m) floor.
-    aero = VehicleAerodynamics(sim.vehicle_aero, sim.wind.air_density_kg_m3)
-    f_mean = np.abs(aero.forces(np.array(config.wind_speed[1]), speed))  # type: ignore[index]
-    std_wind = 1.1 * f_mean + 1e3
-    g = np.zeros((n, ng + 4))
-    g[sig, :ng] = np.diag(np.sqrt(2.0 * w_c) * std_rate)
-    g[fw, ng:] = np.diag(np.sqrt(2.0 * w_w) * std_wind)
-    rail_static = np.linalg.solve(k, e_gap.T * kp)
-    return PhysicalModel(a, b, g, ng, e_gap, rail_static)
 
 
 @dataclass(frozen=True)
@@ -266,11 +178,11 @@ def design_lqr(
     )
     guidance = config.control == "heave+guidance"
     fs = 1.0 / dt
-    wk = _sos_state_space(weighting_sos("Wk", fs)) if weighting == "iso" else None
+    wk = sos_state_space(weighting_sos("Wk", fs)) if weighting == "iso" else None
     # The lateral comfort cost is always Wd-weighted: the guidance magnets push on the cabin
     # directly, and a cost on the unweighted sway acceleration asks for gains that cancel it up
     # to the Nyquist frequency (measured: Wd-RMS 2.5x the passive one at 10 m/s on the bridge).
-    wd = _sos_state_space(weighting_sos("Wd", fs)) if guidance else None
+    wd = sos_state_space(weighting_sos("Wd", fs)) if guidance else None
     # Integrate only the gap combinations the vehicle DOFs can change (the six lateral gaps
     # move with sway and yaw alone): an integrator of the rest would be uncontrollable.
     u_g, sv, _ = np.linalg.svd(model.e_gap)
@@ -579,126 +491,6 @@ class LQRController(_LQRBase):
         mean_acc = (vel - s["v_prev"]) / self.dt
         s["v_prev"] = vel
         return self._finish(self._control(s, q, v, rho, mean_acc, gap), single)
-
-
-@dataclass(frozen=True)
-class KalmanFilter:
-    """Steady-state filter x_k|k = x_k|k-1 + L (y_k - C x_k|k-1 - D a_k-1)."""
-
-    a: FloatArray
-    b: FloatArray
-    c: FloatArray
-    d: FloatArray
-    gain: FloatArray
-    eigenvalues: FloatArray  # of (I - L C) A, the estimation error dynamics
-    model: PhysicalModel
-
-    @property
-    def spectral_radius(self) -> float:
-        return float(np.max(np.abs(self.eigenvalues)))
-
-
-# Measurement noise floors (standard deviations, physical units) on top of the env's
-# sensor_noise_std: they stand for what the linear model leaves out (bogie accelerations
-# sampled at 100 Hz alias the roughness content above 50 Hz; the guideway damping; the
-# nonlinear wind forces) and keep the filter from trusting any channel blindly.
-NOISE_FLOOR: dict[str, float] = {
-    "gap": 2e-5,  # m
-    "gap_rate": 2e-3,  # m/s
-    "lat_gap": 2e-5,
-    "lat_gap_rate": 2e-3,
-    "bogie_acc": 0.5,  # m/s^2
-    "cabin_acc": 0.01,  # m/s^2
-    "gyro": 1e-4,  # rad/s
-}
-
-
-def design_kalman(config: TaskConfig, noise_scale: float = 1.0) -> KalmanFilter:
-    """Steady-state Kalman filter on the "sensors" channels of ``config``.
-
-    State [q, q', rho, sigma, f_w, p] with p the cabin heave and sway velocities of the previous
-    sample, so that the cabin accelerometer channel, the mean acceleration over the step, is
-    (e^T v_k - p_k) / dt. Measurements: gaps rho_v - ez q, gap rates rho_v' - ez q' (with
-    guidance the lateral ones with ey), bogie accelerations ez q'' (instantaneous, with the
-    previous action as feedthrough), cabin mean accelerations, roll / pitch / yaw rates.
-    Process noise: the rail rate and wind force white noise of :func:`physical_model`,
-    discretised exactly (Van Loan 1978, IEEE TAC 23(3), 395-404); measurement noise: the env's
-    sensor_noise_std (scaled units times the channel scale) plus ``noise_scale`` times
-    NOISE_FLOOR.
-    """
-    if not (np.isfinite(noise_scale) and noise_scale > 0.0):
-        raise ValueError(f"noise_scale must be a finite number > 0, got {noise_scale!r}")
-    dt = config.control_dt
-    model = physical_model(config)
-    n_c, n_u = model.n, config.n_actions
-    ad, bd, *_ = cont2discrete(
-        (model.a, model.b, np.zeros((1, n_c)), np.zeros((1, n_u))), dt, method="zoh"
-    )
-    # Van Loan: expm([[-A, G G^T], [0, A^T]] dt) = [[., F12], [0, F22]], Qd = F22^T F12.
-    qc = model.g @ model.g.T
-    vl = scipy.linalg.expm(np.block([[-model.a, qc], [np.zeros((n_c, n_c)), model.a.T]]) * dt)
-    qd = vl[n_c:, n_c:].T @ vl[:n_c, n_c:]
-    qd = 0.5 * (qd + qd.T)
-    n = n_c + 2
-    a = np.zeros((n, n))
-    a[:n_c, :n_c] = ad
-    v = model.index("v")
-    sel = np.zeros((2, n_c))
-    sel[0, v.start + HEAVE] = sel[1, v.start + SWAY] = 1.0
-    a[n_c:, :n_c] = sel
-    b = np.zeros((n, n_u))
-    b[:n_c] = bd
-    q_full = np.zeros((n, n))
-    q_full[:n_c, :n_c] = qd
-
-    ng = model.n_gap
-    q_i, rho, sig = model.index("q"), model.index("rho"), model.index("sigma")
-    eps = -model.a[rho, rho][0, 0]
-    lay = ObservationLayout.from_config(config)
-    rows: list[tuple[str, FloatArray, FloatArray]] = []
-
-    def block(e_rows: FloatArray, part: slice) -> tuple[FloatArray, FloatArray]:
-        gap = np.zeros((e_rows.shape[0], n))
-        rate = np.zeros((e_rows.shape[0], n))
-        gap[:, q_i] = -e_rows
-        gap[:, rho.start + part.start : rho.start + part.stop] = np.eye(e_rows.shape[0])
-        rate[:, v] = -e_rows
-        cols = slice(sig.start + part.start, sig.start + part.stop)
-        rate[:, cols] = np.eye(e_rows.shape[0])
-        rate[:, rho.start + part.start : rho.start + part.stop] = -eps * np.eye(e_rows.shape[0])
-        return gap, rate
-
-    g_v, r_v = block(model.e_gap[:6], slice(0, 6))
-    rows += [("gap", g_v, np.zeros((6, n_u))), ("gap_rate", r_v, np.zeros((6, n_u)))]
-    if ng > 6:
-        g_l, r_l = block(model.e_gap[6:], slice(6, 12))
-        rows += [("lat_gap", g_l, np.zeros((6, n_u))), ("lat_gap_rate", r_l, np.zeros((6, n_u)))]
-    acc = np.zeros((6, n))
-    acc[:, :n_c] = model.a[v][BOGIE0 : BOGIE0 + 6]
-    rows.append(("bogie_acc", acc, model.b[v][BOGIE0 : BOGIE0 + 6]))
-    cab = np.zeros((2, n))
-    cab[:, :n_c] = sel / dt
-    cab[:, n_c:] = -np.eye(2) / dt
-    rows.append(("cabin_acc", cab, np.zeros((2, n_u))))
-    gyro = np.zeros((3, n))
-    for r, dof in enumerate((ROLL, PITCH, YAW)):
-        gyro[r, v.start + dof] = 1.0
-    rows.append(("gyro", gyro, np.zeros((3, n_u))))
-    c = np.vstack([r[1] for r in rows])
-    d = np.vstack([r[2] for r in rows])
-    std = []
-    for name, rows_c, _ in rows:
-        scale = lay.slices[name][2]
-        sd = np.hypot(config.sensor_noise_std * scale, noise_scale * NOISE_FLOOR[name])
-        std.append(np.full(rows_c.shape[0], sd))
-    r_m = np.diag(np.concatenate(std) ** 2)
-    # Steady-state prior covariance from the filter Riccati equation (the dual of the LQR one)
-    # and the measurement-update gain L = P C^T (C P C^T + R)^-1 (Franklin, Powell and
-    # Workman, Digital Control of Dynamic Systems, 3rd ed., ch. 9, the "current estimator").
-    p = scipy.linalg.solve_discrete_are(a.T, c.T, q_full, r_m)
-    gain = p @ c.T @ np.linalg.inv(c @ p @ c.T + r_m)
-    eig = np.linalg.eigvals((np.eye(n) - gain @ c) @ a)
-    return KalmanFilter(a, b, c, d, gain, eig, model)
 
 
 class LQGController(_LQRBase):

@@ -48,9 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from maglev_env.bridge import paper_bridge
-from maglev_env.params import VehicleParams
-from maglev_env.task import TaskConfig, observation_groups
-from maglev_env.vehicle import utm01_model
+from maglev_env.task import TaskConfig, force_limit_n, observation_groups
 
 FloatArray = np.ndarray
 
@@ -109,14 +107,6 @@ def as_batch(obs: np.ndarray, layout: ObservationLayout) -> tuple[FloatArray, bo
             f"got {np.shape(obs)}"
         )
     return x, single
-
-
-def force_limit_n(config: TaskConfig) -> float:
-    """Force at |action| = 1 (N): force_limit_fraction x mean static bogie load of the empty
-    vehicle, as SuspensionTask computes it."""
-    params: VehicleParams = config.simulation.vehicle
-    load = utm01_model(params.with_load(0.0)).static_load_n
-    return config.force_limit_fraction * float(np.mean(load))
 
 
 def check_observation(config: TaskConfig, allowed: str, who: str) -> None:

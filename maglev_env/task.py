@@ -60,7 +60,7 @@ REWARD_NAMES = ("reward_comfort", "reward_gap", "reward_effort", "reward_termina
 # Reward weights of the first environment version (registered as MaglevBridge-v0 and
 # MaglevGround-v0); the TaskConfig defaults are those of the current version.
 V0_REWARD = {"w_gap": 0.5, "w_effort": 0.05}
-OBSERVATION_MODES = ("sensors", "full")
+OBSERVATION_MODES = ("sensors", "full", "estimate")
 
 # Observation channels: (scale that brings the channel to order one, measuring range in the
 # same physical unit). Sensors saturate at their range, as real ones do; the gap range is the
@@ -110,7 +110,13 @@ class TaskConfig:
         force_limit_fraction: force per bogie at |action| = 1, as a fraction of the static bogie
             load (35.0 kN for the Table 2 vehicle). Default 0.3 (10.5 kN): physics.md section 6
             estimates that 20-40 % is where active control pays off.
-        observation: "sensors" (what an EMS vehicle measures) or "full" (whole state).
+        observation: "sensors" (what an EMS vehicle measures), "full" (whole state) or
+            "estimate" (the sensors, then the state estimate of a steady-state Kalman filter
+            run on them, :mod:`maglev_env.estimation`, and the states of the reward's ISO 2631
+            weighting filters: what the vehicle can compute on board; history must be 1).
+        estimator_speed_kmh, estimator_wind_speed: the speed (km/h) and mean wind speed (m/s)
+            the "estimate" filter is designed for (its roughness-rate and wind-force models),
+            fixed whatever the crossing so that every episode sees the same filter.
         sensor_noise_std: standard deviation of Gaussian noise on the scaled sensor channels.
         history: number of past observations stacked (1 = the current one only).
         physics_dt: Newmark step (s); must divide control_dt.
@@ -154,6 +160,8 @@ class TaskConfig:
     comfort_ref_m_s2: float = 0.315
     termination_cost: float = 5.0
     terminate_on_band_exit: bool = True
+    estimator_speed_kmh: float = 100.0
+    estimator_wind_speed: float = 20.0
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
 
     def __post_init__(self) -> None:
@@ -197,6 +205,18 @@ class TaskConfig:
                 raise ValueError(f"{name} must be in {bracket}{lo:g}, {hi:g}], got {value!r}")
         if not (isinstance(self.history, int) and 1 <= self.history <= 64):
             raise ValueError(f"history must be an integer in [1, 64], got {self.history!r}")
+        if self.observation == "estimate" and self.history != 1:
+            raise ValueError(
+                f"history must be 1 with observation='estimate' (the filter state carries the "
+                f"past), got {self.history!r}"
+            )
+        for name, value, hi in (
+            ("estimator_speed_kmh", self.estimator_speed_kmh, 200.0),
+            ("estimator_wind_speed", self.estimator_wind_speed, wmax),
+        ):
+            lo = 1.0 if name == "estimator_speed_kmh" else 0.0
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
+                raise ValueError(f"{name} must be a number in [{lo:g}, {hi:g}], got {value!r}")
         for name in ("physics_dt", "control_dt"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -222,6 +242,15 @@ class TaskConfig:
         return 6 if self.control == "heave" else 12
 
 
+def force_limit_n(config: TaskConfig) -> float:
+    """Force at |action| = 1 (N): force_limit_fraction x mean static bogie load of the empty
+    vehicle (Table 2 masses; the payload does not raise the limit)."""
+    from .vehicle import utm01_model
+
+    load = utm01_model(config.simulation.vehicle.with_load(0.0)).static_load_n
+    return config.force_limit_fraction * float(np.mean(load))
+
+
 def observation_groups(
     config: TaskConfig, n_bridge: int, nominal_gap_m: float
 ) -> list[tuple[str, int, float, float, float, bool]]:
@@ -244,7 +273,7 @@ def observation_groups(
         groups.append((name, size, scale, -limit, limit, True))
 
     gap = ("gap", 6, GAP_SCALE_M, -nominal_gap_m, nominal_gap_m, True)
-    if config.observation == "sensors":
+    if config.observation in ("sensors", "estimate"):
         groups.append(gap)
         add("gap_rate", 6, GAP_RATE)
         if guidance:
@@ -266,7 +295,30 @@ def observation_groups(
     groups.append(("on_bridge", 1, 1.0, 0.0, 1.0, False))
     groups.append(("progress", 1, 1.0, 0.0, 1.0, False))
     groups.append(("prev_action", config.n_actions, 1.0, -1.0, 1.0, False))
+    if config.observation == "estimate":
+        groups.extend(estimate_groups(config))
     return groups
+
+
+WEIGHTING_STATE = (0.1, 10.0)  # m/s^2: the DF2T states are of the order of the acceleration
+
+
+def estimate_groups(config: TaskConfig) -> list[tuple[str, int, float, float, float, bool]]:
+    """The channel groups that ``observation="estimate"`` appends to the sensor frame:
+    the Kalman filter's vehicle displacements ``est_q``, velocities ``est_v``, rail rates
+    ``est_rail_rate`` and cabin wind loads ``est_wind`` (:mod:`maglev_env.estimation`), then the
+    DF2T states of the reward's Wk and Wd weighting filters, ``wk_state`` and ``wd_state``
+    (fed with the measured cabin accelerations)."""
+    from .estimation import ESTIMATE_GROUPS
+    from .metrics import weighting_sos
+
+    sizes = {"q": 11, "v": 11, "sigma": config.n_actions, "f_w": 4}
+    out = [(name, sizes[b], sc, -lim, lim, False) for name, b, sc, lim in ESTIMATE_GROUPS]
+    scale, limit = WEIGHTING_STATE
+    for name, kind in (("wk_state", "Wk"), ("wd_state", "Wd")):
+        size = 2 * weighting_sos(kind, 1.0 / config.control_dt).shape[0]
+        out.append((name, size, scale, -limit, limit, False))
+    return out
 
 
 class SuspensionTask:
@@ -331,9 +383,13 @@ class SuspensionTask:
     # -- observation layout ---------------------------------------------------------------------
 
     def _layout(self) -> list[tuple[int, float, float, float, bool]]:
-        """Channel groups of one frame: (size, scale, low, high, measured) in physical units."""
-        groups = observation_groups(self.config, self.engine.system.n_bridge, self.nominal_gap)
-        return [g[1:] for g in groups]
+        """Channel groups of one frame as the physics step builds it (the sensor frame in
+        "estimate" mode, whose estimate channels come after): (size, scale, low, high,
+        measured) in physical units."""
+        return [g[1:] for g in self._groups()[: self._n_frame_groups]]
+
+    def _groups(self) -> list[tuple[str, int, float, float, float, bool]]:
+        return observation_groups(self.config, self.engine.system.n_bridge, self.nominal_gap)
 
     def _source_plan(self) -> FloatArray:
         """Columns of the concatenated sources in _frames that make up one frame."""
@@ -364,7 +420,7 @@ class SuspensionTask:
             cols.extend(offsets[name] + i for i in idx)
 
         guidance = cfg.control == "heave+guidance"
-        if cfg.observation == "sensors":
+        if cfg.observation in ("sensors", "estimate"):
             take("gap", range(nc))
             take("rate", range(nc))
             if guidance:
@@ -386,8 +442,10 @@ class SuspensionTask:
         return np.asarray(cols, dtype=np.intp)
 
     def _build_layout(self) -> None:
+        names = self._groups()
+        n_extra = len(estimate_groups(self.config)) if self.config.observation == "estimate" else 0
+        self._n_frame_groups = len(names) - n_extra
         groups = self._layout()
-        names = observation_groups(self.config, self.engine.system.n_bridge, self.nominal_gap)
         layout: dict[str, tuple[int, int, float]] = {}
         start = 0
         for name, size, scale, *_ in names:
@@ -395,17 +453,50 @@ class SuspensionTask:
             start += size
         self.observation_layout = layout
         self.obs_size = sum(g[0] for g in groups)
+        """Channels of one frame from the physics step (without the estimate channels)."""
+        self.observation_size = start
+        """Channels of one frame of the observation."""
         self._scale = np.concatenate([np.full(g[0], g[1]) for g in groups])
         self._low = np.concatenate([np.full(g[0], g[2]) for g in groups])
         self._high = np.concatenate([np.full(g[0], g[3]) for g in groups])
         self._noise_mask = np.concatenate([np.full(g[0], g[4]) for g in groups])
         self._plan = self._source_plan()
         assert self._plan.size == self.obs_size
+        extra = names[self._n_frame_groups :]
+        self._extra_low = np.concatenate([np.full(g[1], g[3] / g[2]) for g in extra] or [[]])
+        self._extra_high = np.concatenate([np.full(g[1], g[4] / g[2]) for g in extra] or [[]])
+        self.estimator = None
+        if n_extra:
+            from .estimation import StateEstimator
+
+            frame = {k: v for k, v in layout.items() if v[1] <= self.obs_size}
+            self.estimator = StateEstimator(self.config, self.batch, frame)
+            self._wk_scale = 1.0 / WEIGHTING_STATE[0]
+            assert (
+                self.obs_size
+                + self.estimator.size
+                + self.wk.state[:, :, 0].size
+                + (self.wd.state[:, :, 0].size)
+                == self.observation_size
+            )
 
     def observation_bounds(self) -> tuple[FloatArray, FloatArray]:
         """(low, high) of one observation: the scaled measuring ranges, tiled over history."""
         reps = self.config.history
-        return np.tile(self._low / self._scale, reps), np.tile(self._high / self._scale, reps)
+        low = np.concatenate([self._low / self._scale, self._extra_low])
+        high = np.concatenate([self._high / self._scale, self._extra_high])
+        return np.tile(low, reps), np.tile(high, reps)
+
+    def _with_estimate(self, obs: FloatArray, members: FloatArray | None = None) -> FloatArray:
+        """``obs`` (sensor frames of ``members``, default all) with the estimate channels."""
+        if self.estimator is None:
+            return obs
+        rows = slice(None) if members is None else members
+        est = self.estimator.update(obs, members)
+        wk = self.wk.state[..., rows].reshape(-1, obs.shape[0]).T * self._wk_scale
+        wd = self.wd.state[..., rows].reshape(-1, obs.shape[0]).T * self._wk_scale
+        limit = WEIGHTING_STATE[1] * self._wk_scale
+        return np.hstack([obs, est, np.clip(wk, -limit, limit), np.clip(wd, -limit, limit)])
 
     # -- episodes -------------------------------------------------------------------------------
 
@@ -449,6 +540,9 @@ class SuspensionTask:
         inp = self.engine.inputs(members, self.engine.t[members])
         frame = self._frames(members, inp, np.zeros((1, self.engine.system.n_vehicle)), rng)
         self.history[i] = frame[0]
+        if self.estimator is not None:
+            self.estimator.reset(members)
+            return self._with_estimate(self.history[i].reshape(1, -1), members)[0]
         return self.history[i].reshape(-1).copy()
 
     # -- stepping -------------------------------------------------------------------------------
@@ -511,6 +605,7 @@ class SuspensionTask:
     ) -> tuple[FloatArray, dict[str, FloatArray], FloatArray, FloatArray]:
         """Apply ``terminate_on_band_exit`` to a step whose band exits ended the episode."""
         self.last_band_exit = exited.copy()
+        obs = self._with_estimate(obs)
         if self.config.terminate_on_band_exit:
             return obs, terms, exited, truncated
         # Run on: the exit costs termination_cost for this step only, the end of the route

@@ -101,7 +101,15 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     ``observation="full"``: the 11 vehicle displacements (/ 0.01 m or rad) and velocities
     (/ 0.1), the bridge modal coordinates and rates scaled to metres at the largest shape
     amplitude (/ 0.1 m, / 0.1 m/s), the gap deviations, then the same last four groups. Gaussian
-    noise of ``sensor_noise_std`` (in scaled units) can be added to the measured channels; with
+    noise of ``sensor_noise_std`` (in scaled units) can be added to the measured channels.
+    ``observation="estimate"``: the sensors frame, then what the vehicle can compute on board
+    from it: the state estimate of a steady-state Kalman filter of the vehicle on its sensors
+    (``est_q`` / 0.01 and ``est_v`` / 0.1, the 11 vehicle displacements and velocities;
+    ``est_rail_rate`` / 0.05 m/s under each magnet; ``est_wind`` / 1e4, the cabin wind loads;
+    :mod:`maglev_env.estimation`, designed at ``estimator_speed_kmh`` and
+    ``estimator_wind_speed``), and the states of the reward's Wk and Wd weighting filters
+    (``wk_state``, ``wd_state``, / 0.1 m/s^2), so that the observation carries what the reward
+    depends on (history must be 1). With
     ``history=k`` the last k frames are concatenated, oldest first. The ``observation_layout``
     property maps each group's name to its (start, stop, scale) within a frame.
 
@@ -156,7 +164,8 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     | load | 0.0 | payload fraction, 0 empty (Table 2) to 1 fully loaded (+9.0 t) |
     | control | "heave" | "heave" or "heave+guidance" |
     | force_limit_fraction | 0.3 | force at action 1 / static bogie load |
-    | observation | "sensors" | "sensors" or "full" |
+    | observation | "sensors" | "sensors", "full" or "estimate" (sensors + on-board estimate) |
+    | estimator_speed_kmh, estimator_wind_speed | 100, 20 | design point of the "estimate" filter |
     | sensor_noise_std | 0.0 | noise on the measured channels (scaled units) |
     | history | 1 | frames stacked in the observation |
     | physics_dt | 0.002 | Newmark step (s), must divide control_dt |
@@ -174,7 +183,8 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
 
     - v1: the reward ranks controllers by comfort: w_gap 0.01 and w_effort 0.001 (were 0.5 and
       0.05, under which the passive vehicle out-earned active suspensions that halve the cabin
-      acceleration); the ``terminate_on_band_exit`` option and ``info["band_exit"]``.
+      acceleration); the ``terminate_on_band_exit`` option and ``info["band_exit"]``;
+      ``observation="estimate"``.
     - v0: initial release (still registered, with its reward weights).
     """
 
@@ -321,7 +331,7 @@ class MaglevBridgeVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.rngs: list[np.random.Generator] = []
-        self._obs = np.zeros((num_envs, self.task.obs_size * self.task.config.history))
+        self._obs = np.zeros((num_envs, self.task.observation_size * self.task.config.history))
         self._prev_done = np.zeros(num_envs, dtype=bool)
         self._steps = np.zeros(num_envs, dtype=np.int64)
         self._options: dict[str, Any] | None = None

@@ -16,7 +16,11 @@ Controllers (``--controllers``, comma separated):
   model .zip (vecnormalize.pkl and config.yml are taken from its folder when there). The
   control and observation options of the run's ``env_kwargs`` in config.yml (control,
   observation, sensor_noise_std, history, force_limit_fraction, control_dt) make its
-  environment; everything else about the crossing is the benchmark's.
+  environment; everything else about the crossing is the benchmark's. Several training seeds
+  of one configuration: ``NAME=PATH1+PATH2+...`` or a glob (``NAME=runs/ppo_seed*``); each
+  model runs as ``NAME/sK`` (K its training seed) and the row ``NAME`` holds the mean over
+  them, with a 95 % bootstrap interval over the seeds of the Wk-RMS and of its reduction
+  (``rliable``'s percentile bootstrap, 5000 resamples).
 
 Skyhook and LQR are imported when first used; a controller that cannot be imported or built
 (or whose model does not fit the environment) is reported as unavailable and the others run.
@@ -39,8 +43,11 @@ scenario on the same seeds S, S + 1, ... (default S = 1_000_000: training uses s
 profile, wind field, speed, wind speed and payload. Each controller gets its own environment
 (its observation and control options) built with the same scenario values, so the seeded
 generator, which draws any scenario range before the fields, gives every one the same
-crossing. Each episode is ``reset(seed=..., options={...})`` and runs to the end of the route
-(truncation) or to a gap termination.
+crossing. Each episode is ``reset(seed=..., options={...})`` and runs to the end of the route:
+the environments are made with ``terminate_on_band_exit=False``, so a gap leaving its safe band
+is recorded, not a reason to stop, and every controller is measured on the same whole crossing
+(reductions against passive always compare identical stretches). ``run_past_band_exit=False``
+restores the training rule (the episode ends at the exit; its metrics cover the part run).
 
 Metrics, per episode, from per-control-step records (fs = 1 / control_dt, 100 Hz by default):
 
@@ -50,8 +57,12 @@ Metrics, per episode, from per-control-step records (fs = 1 / control_dt, 100 Hz
   and ``cabin_lateral_awd`` (Wd) weighted r.m.s., ``sperling_vertical``, ``sperling_lateral``
   (0.5 .. min(30 Hz, fs/2)), unweighted peaks ``cabin_vertical_peak``, ``cabin_lateral_peak``
   (m/s^2) via :func:`maglev_env.metrics.ride_summary` (null for runs under 8 control steps);
-- ``gap_deviation_max_mm``: largest |gap - nominal| of any magnet; ``gap_terminated`` and its
-  time when a gap left the safe band (the metrics then cover the part run and are marked);
+- ``gap_deviation_max_mm``: largest |gap - nominal| of any magnet; ``gap_min_mm``: the smallest
+  vertical magnet gap (nominal 10 mm; 0 or below is magnet contact in the linearised model);
+  ``band_exit``: whether a gap left its safe band, ``band_exit_share_pct`` the share of the
+  crossing's control steps with a gap outside it, ``contact_events`` the number of times a
+  magnet gap closed to 0 or below; ``gap_terminated`` and its time when the episode was ended
+  by a band exit (``run_past_band_exit=False`` only);
 - ``control_force_rms`` and ``control_force_peak`` (N): clipped action x force limit, r.m.s. over
   time and actuators, and the largest |force|;
 - ``actuator_power_abs`` and ``actuator_power_positive`` (W): with F_j held over a control step
@@ -64,7 +75,8 @@ Metrics, per episode, from per-control-step records (fs = 1 / control_dt, 100 Hz
 - ``episode_return``: the environment's reward summed over the episode.
 
 Aggregated rows (one per controller and scenario) hold the mean over episodes, except the
-extremes (``*_peak``, ``gap_deviation_max_mm``: worst episode) and ``gap_terminations`` (count);
+extremes (``*_peak``, ``gap_deviation_max_mm``, ``gap_min_mm``: worst episode), the counts
+``band_exits`` and ``gap_terminations`` (crossings) and ``contact_events`` (sum);
 ``vertical_awk_reduction_pct`` and ``lateral_awd_reduction_pct`` are 100 (1 - controller /
 passive) of those means (positive: quieter than passive); ``passive_gap_terminations`` says
 when the reference itself is (partly) a part run.
@@ -140,6 +152,9 @@ METRIC_KEYS = (
     "actuator_power_positive",
     "episode_return",
     "duration_s",
+    "gap_min_mm",
+    "band_exit_share_pct",
+    "contact_events",
 )
 # Extremes aggregate as the worst episode, everything else as the mean.
 WORST_KEYS = (
@@ -148,6 +163,9 @@ WORST_KEYS = (
     "gap_deviation_max_mm",
     "control_force_peak",
 )
+LOWEST_KEYS = ("gap_min_mm",)  # the worst episode is the lowest
+SUM_KEYS = ("contact_events",)
+BOOTSTRAP_REPS = 5000
 MIN_RIDE_SAMPLES = 8  # the PSD behind Sperling's index needs at least 8 samples
 
 FloatArray = np.ndarray
@@ -271,12 +289,15 @@ class ControllerSpec:
         make: builds the controller from the environment's TaskConfig.
         env_kwargs: the controller's environment options (observation, control, ...).
         description: what it is, for results.md.
+        group: for one training seed of several (``NAME=PATH1+PATH2``), the NAME whose row
+            holds the mean over the seeds.
     """
 
     name: str
     make: Callable[[TaskConfig], Controller]
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     description: str = ""
+    group: str | None = None
 
 
 def _lazy_class(module: str, cls: str) -> Callable[[TaskConfig], Controller]:
@@ -400,6 +421,40 @@ def sb3_spec(name: str, path: str | Path) -> ControllerSpec:
     return ControllerSpec(name, factory, env_kwargs, desc)
 
 
+def _model_paths(text: str) -> list[str]:
+    """``PATH``, ``PATH1+PATH2+...`` or a glob pattern: the model paths, sorted for a glob."""
+    import glob
+
+    paths: list[str] = []
+    for part in (p.strip() for p in text.split("+")):
+        if not part:
+            raise BenchmarkError(f"empty model path in {text!r}")
+        if any(c in part for c in "*?["):
+            found = sorted(glob.glob(part))
+            if not found:
+                raise BenchmarkError(f"no model path matches {part!r}")
+            paths.extend(found)
+        else:
+            paths.append(part)
+    return paths
+
+
+def seed_specs(name: str, paths: Sequence[str | Path]) -> list[ControllerSpec]:
+    """One spec per training seed of a configuration, named ``NAME/sK`` (K: the run's seed in
+    its config.yml, else its position), grouped under ``name``."""
+    specs = []
+    for k, path in enumerate(paths):
+        _, _, config = resolve_model(path)
+        seed = _load_yaml(config).get("seed", k) if config is not None else k
+        member = sb3_spec(f"{name}/s{seed}", path)
+        member.group = name
+        specs.append(member)
+    env = {repr(sorted(s.env_kwargs.items())) for s in specs}
+    if len(env) > 1:
+        raise BenchmarkError(f"the runs of {name!r} differ in their environment options")
+    return specs
+
+
 def parse_controllers(text: str) -> list[ControllerSpec]:
     """Controller specs from ``passive,skyhook,lqr,lqr-full,NAME=PATH,...``."""
     items = [s.strip() for s in text.split(",") if s.strip()]
@@ -413,7 +468,14 @@ def parse_controllers(text: str) -> list[ControllerSpec]:
                 raise BenchmarkError(f"bad controller {item!r}: expected NAME=PATH")
             if name in BUILTIN:
                 raise BenchmarkError(f"controller name {name!r} is reserved for the built-in one")
-            spec = sb3_spec(name, path)
+            paths = _model_paths(path)
+            if len(paths) > 1:
+                for member in seed_specs(name, paths):
+                    if any(s.name == member.name for s in specs):
+                        raise BenchmarkError(f"controller {member.name!r} is listed twice")
+                    specs.append(member)
+                continue
+            spec = sb3_spec(name, paths[0])
         elif item in BUILTIN:
             spec = BUILTIN[item]()
         else:
@@ -442,6 +504,8 @@ class Trace:
     fs: float
     terminated: bool
     gap_limit_m: float
+    band_exit: FloatArray | None = None  # a gap outside its band at the end of the step
+    gap_min: FloatArray | None = None  # smallest vertical magnet gap (m)
 
 
 def run_episode(
@@ -465,7 +529,10 @@ def run_episode(
 
     u_prev = engine.state.u[0].copy()
     phi_prev = shapes()
-    rows: dict[str, list[Any]] = {k: [] for k in ("t", "acc", "gap", "force", "power", "reward")}
+    member = np.array([0])
+    nominal = task.nominal_gap
+    keys = ("t", "acc", "gap", "force", "power", "reward", "exit", "gap_min")
+    rows: dict[str, list[Any]] = {k: [] for k in keys}
     terminated = False
     while True:
         action = np.asarray(controller.act(obs), dtype=np.float64)
@@ -488,6 +555,9 @@ def run_episode(
         rows["force"].append(force)
         rows["power"].append(force * ds / dt)
         rows["reward"].append(reward)
+        rows["exit"].append(bool(info.get("band_exit", terminated)))
+        gap, _ = engine.gap_signals(engine.inputs(member, engine.t[member]), member)
+        rows["gap_min"].append(nominal + float(gap[0, : task.nc].min()))
         u_prev, phi_prev = u.copy(), phi
         if terminated or truncated:
             break
@@ -501,6 +571,8 @@ def run_episode(
         fs=1.0 / dt,
         terminated=bool(terminated),
         gap_limit_m=task.config.gap_limit_m,
+        band_exit=np.asarray(rows["exit"], dtype=bool),
+        gap_min=np.asarray(rows["gap_min"]),
     )
     scen = {k: float(getattr(engine, k)[0]) for k in SCENARIO_KEYS}
     return trace, scen
@@ -538,6 +610,27 @@ def episode_metrics(trace: Trace) -> dict[str, Any]:
         "steps": steps,
         "gap_terminated": trace.terminated,
         "terminated_at_s": float(trace.t[-1]) if trace.terminated else None,
+        **_safety(trace),
+    }
+
+
+def _safety(trace: Trace) -> dict[str, Any]:
+    """Band exits, share of the crossing outside the band, contacts and the smallest gap."""
+    exits = trace.band_exit if trace.band_exit is not None else np.zeros(trace.t.size, bool)
+    if trace.gap_min is None:
+        return {
+            "band_exit": bool(exits.any()),
+            "band_exit_share_pct": 100.0 * float(exits.mean()),
+            "gap_min_mm": float("nan"),
+            "contact_events": 0,
+        }
+    closed = trace.gap_min <= 0.0
+    onsets = int(closed[0]) + int(np.count_nonzero(closed[1:] & ~closed[:-1]))
+    return {
+        "band_exit": bool(exits.any()),
+        "band_exit_share_pct": 100.0 * float(exits.mean()),
+        "gap_min_mm": 1e3 * float(trace.gap_min.min()),
+        "contact_events": onsets,
     }
 
 
@@ -556,9 +649,85 @@ def _aggregate(episodes: list[dict[str, Any]]) -> dict[str, Any]:
         finite = values[np.isfinite(values)]
         if finite.size == 0:
             out[key] = float("nan")
+        elif key in WORST_KEYS:
+            out[key] = float(finite.max())
+        elif key in LOWEST_KEYS:
+            out[key] = float(finite.min())
+        elif key in SUM_KEYS:
+            out[key] = int(finite.sum())
         else:
-            out[key] = float(finite.max() if key in WORST_KEYS else finite.mean())
+            out[key] = float(finite.mean())
     out["gap_terminations"] = int(sum(ep["gap_terminated"] for ep in episodes))
+    out["band_exits"] = int(sum(ep["band_exit"] for ep in episodes))
+    return out
+
+
+def seed_interval(values: Sequence[float], seed: int = 0) -> tuple[float, float, float]:
+    """Mean over training seeds and its 95 % percentile-bootstrap interval (rliable's
+    ``get_interval_estimates``: resampling the seeds with replacement, BOOTSTRAP_REPS times)."""
+    import warnings
+
+    x = np.asarray(values, dtype=float)
+    if x.size < 2 or not np.all(np.isfinite(x)):
+        return float(np.mean(x)), float("nan"), float("nan")
+    from rliable import library as rly
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)  # arch's RandomState deprecation
+        point, interval = rly.get_interval_estimates(
+            {"x": x[:, None]},
+            lambda m: np.array([np.mean(m)]),
+            reps=BOOTSTRAP_REPS,
+            random_state=np.random.RandomState(seed),
+        )
+    return float(point["x"][0]), float(interval["x"][0, 0]), float(interval["x"][1, 0])
+
+
+def group_rows(rows: Sequence[dict[str, Any]], specs: Sequence[ControllerSpec]) -> list[dict]:
+    """One row per (grouped controller, scenario): the mean over its training seeds of their
+    rows (counts summed, extremes the worst), with 95 % bootstrap intervals over the seeds of
+    the Wk-RMS and its reduction against passive."""
+    groups: dict[str, list[str]] = {}
+    for spec in specs:
+        if spec.group is not None:
+            groups.setdefault(spec.group, []).append(spec.name)
+    out: list[dict[str, Any]] = []
+    scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
+    for group, names in groups.items():
+        for sc in scenarios:
+            members = [r for r in rows if r["scenario"] == sc and r["controller"] in names]
+            if not members:
+                continue
+            row: dict[str, Any] = {
+                "controller": group,
+                "scenario": sc,
+                "case": members[0]["case"],
+                "episodes": members[0]["episodes"],
+                "seeds": members[0]["seeds"],
+                "training_seeds": len(members),
+            }
+            for key in (*SCENARIO_KEYS, *METRIC_KEYS, *REDUCTION_KEYS):
+                vals = np.array([m[key] for m in members], dtype=float)
+                finite = vals[np.isfinite(vals)]
+                if finite.size == 0:
+                    row[key] = float("nan")
+                elif key in WORST_KEYS:
+                    row[key] = float(finite.max())
+                elif key in LOWEST_KEYS:
+                    row[key] = float(finite.min())
+                elif key in SUM_KEYS:
+                    row[key] = int(finite.sum())
+                else:
+                    row[key] = float(finite.mean())
+            for key in ("gap_terminations", "band_exits", "passive_gap_terminations"):
+                row[key] = int(sum(m.get(key, 0) for m in members))
+            if row["passive_gap_terminations"]:
+                row["passive_gap_terminations"] = members[0]["passive_gap_terminations"]
+            row["episodes"] = sum(m["episodes"] for m in members)
+            for key in ("cabin_vertical_awk", "vertical_awk_reduction_pct"):
+                _, lo, hi = seed_interval([m[key] for m in members])
+                row[f"{key}_ci95"] = [lo, hi]
+            out.append(row)
     return out
 
 
@@ -628,6 +797,7 @@ def benchmark(
     figures: bool = True,
     command: str | None = None,
     log: Callable[[str], None] | None = None,
+    run_past_band_exit: bool = True,
 ) -> BenchmarkResult:
     """Run every controller on every scenario for ``episodes`` seeded episodes.
 
@@ -644,6 +814,9 @@ def benchmark(
         figures: draw the figures (with ``out``).
         command: the command line recorded in results.md.
         log: progress messages (e.g. ``print`` to stderr).
+        run_past_band_exit: run every crossing to its end (``terminate_on_band_exit=False``:
+            band exits are recorded), so that all controllers cover the same track; False
+            ends an episode at its band exit, as in training.
     """
     if not (isinstance(episodes, int) and episodes >= 1):
         raise BenchmarkError(f"episodes must be an integer >= 1, got {episodes!r}")
@@ -653,6 +826,7 @@ def benchmark(
     bad = set(base) & {*SCENARIO_KEYS, "on_bridge"}
     if bad:
         raise BenchmarkError(f"env_kwargs must not set {sorted(bad)}: scenarios set them")
+    base.setdefault("terminate_on_band_exit", not run_past_band_exit)
     specs = list(controllers)
     if not any(s.name == "passive" for s in specs):
         specs.insert(0, passive_spec())
@@ -745,6 +919,7 @@ def benchmark(
                 f"Wk {row['cabin_vertical_awk']:.4f} m/s^2, "
                 f"{row['gap_terminations']} gap term., {time.perf_counter() - t0:.1f} s"
             )
+    rows.extend(group_rows(rows, specs))
     result = BenchmarkResult(
         rows=rows,
         episodes=ep_rows,
@@ -800,21 +975,31 @@ TABLE_COLUMNS = (
     ("peak V (m/s²)", "cabin_vertical_peak", "{:.3f}"),
     ("peak L (m/s²)", "cabin_lateral_peak", "{:.3f}"),
     ("gap max (mm)", "gap_deviation_max_mm", "{:.2f}"),
-    ("gap term.", "gap_terminations", "{}"),
+    ("min gap (mm)", "gap_min_mm", "{:.2f}"),
+    ("band exits", "band_exits", "{}"),
+    ("% outside", "band_exit_share_pct", "{:.2f}"),
+    ("contacts", "contact_events", "{}"),
     ("F rms (kN)", "control_force_rms", "{:.2f}"),
     ("F peak (kN)", "control_force_peak", "{:.2f}"),
     ("P abs (kW)", "actuator_power_abs", "{:.2f}"),
 )
 KILO_KEYS = ("control_force_rms", "control_force_peak", "actuator_power_abs")
 REDUCTION_KEYS = ("vertical_awk_reduction_pct", "lateral_awd_reduction_pct")
+CI_KEYS = {"cabin_vertical_awk": "{:.4f}", "vertical_awk_reduction_pct": "{:+.1f}"}
 
 
 def _cell(row: Mapping[str, Any], key: str, fmt: str) -> str:
     value = row[key]
     if key == "controller" and row["gap_terminations"]:
         return f"{value} †"
-    if key == "gap_terminations":
+    if key == "controller" and row.get("training_seeds"):
+        return f"{value} ({row['training_seeds']} seeds)"
+    if key in ("gap_terminations", "band_exits"):
         return f"{value}/{row['episodes']}"
+    interval = row.get(f"{key}_ci95")
+    if interval is not None and all(math.isfinite(v) for v in interval):
+        f = CI_KEYS[key]
+        return f"{f.format(value)} [{f.format(interval[0])}, {f.format(interval[1])}]"
     if isinstance(value, float):
         if not math.isfinite(value):
             return "-"
@@ -861,8 +1046,13 @@ def _markdown(result: BenchmarkResult) -> str:
         "",
         "Wk / Wd: ISO 2631-1 weighted r.m.s. of the cabin centre acceleration (mean over each "
         "control step, sampled at 1 / control_dt); red. %: reduction against passive (positive "
-        "is quieter). Means over episodes; peaks and gap max: worst episode. F: actuator force, "
+        "is quieter). Means over episodes; peaks, gap max and min gap: worst episode. Band "
+        "exits: crossings in which a gap left its safe band (recorded; the crossing runs on); "
+        "% outside: share of the control steps with a gap outside it; contacts: times a magnet "
+        "gap closed to 0. F: actuator force, "
         "P abs: mean of the summed |force x primary element velocity| over the actuators. "
+        "A controller with several training seeds: its row is the mean over the seeds "
+        "[95 % bootstrap interval over the seeds]. "
         "† at least one episode ended by a gap leaving its safe band; its metrics cover the "
         "part run. ‡ against a passive reference with such a part run.",
         "",

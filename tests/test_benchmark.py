@@ -17,12 +17,15 @@ from agents.benchmark import (
     OUTPUT_FILES,
     BenchmarkResult,
     ControllerSpec,
+    Trace,
     _lazy_class,
+    _safety,
     benchmark,
     main,
     make_scenario,
     parse_controllers,
     parse_scenarios,
+    seed_interval,
 )
 from agents.controllers import PassiveController
 from maglev_env.envs import MaglevBridgeEnv
@@ -100,7 +103,10 @@ def _row(result: BenchmarkResult, controller: str, scenario: str) -> dict:
 
 def _independent_run(value: float, on_bridge: bool) -> dict[str, Any]:
     """Cabin accelerations and (rigid guideway) primary element lengths, recorded here."""
-    env = MaglevBridgeEnv(on_bridge=on_bridge, speed_kmh=200.0, wind_speed=5.0, **BASE)
+    # The benchmark runs every crossing to its end, past band exits.
+    env = MaglevBridgeEnv(
+        on_bridge=on_bridge, speed_kmh=200.0, wind_speed=5.0, terminate_on_band_exit=False, **BASE
+    )
     env.reset(seed=DEFAULT_SEED, options={"speed_kmh": 200.0, "wind_speed": 5.0})
     e = env.task.engine
     n = e.system.n_bridge
@@ -289,3 +295,78 @@ def test_sb3_run_folder(tmp_path: Path) -> None:
     table = benchmark_run(run, episodes=1, env_kwargs=BASE)
     assert "| ppo" in table and "| passive" in table and "ground:200:5" in table
     assert (run / "benchmark" / "results.json").is_file()
+
+
+def test_safety_metrics_of_a_trace() -> None:
+    steps = 6
+    trace = Trace(
+        t=np.arange(1, steps + 1) * 0.01,
+        acc=np.zeros((steps, 11)),
+        gap_max=np.zeros(steps),
+        force=np.zeros((steps, 6)),
+        power=np.zeros((steps, 6)),
+        reward=np.zeros(steps),
+        fs=100.0,
+        terminated=False,
+        gap_limit_m=0.01,
+        band_exit=np.array([False, True, True, False, True, False]),
+        gap_min=np.array([5.0, -1.0, -2.0, 3.0, 0.0, 4.0]) * 1e-3,
+    )
+    out = _safety(trace)
+    assert out == {
+        "band_exit": True,
+        "band_exit_share_pct": 50.0,
+        "gap_min_mm": pytest.approx(-2.0),
+        "contact_events": 2,  # closed at steps 2-3 and again at step 5 (gap 0 is contact)
+    }
+
+
+def test_every_controller_runs_the_whole_crossing_past_band_exits() -> None:
+    # In 30 m/s of wind the passive vehicle leaves the band early: the benchmark records the
+    # exit and runs on, so passive and a lifting controller cover the same crossing; with the
+    # training rule the passive run stops at its exit.
+    specs = [passive_spec_for_test(), ControllerSpec("lift", lambda cfg: Constant(6, 1.0))]
+    windy = [make_scenario("bridge", 150.0, 30.0)]
+    full = benchmark(specs, windy, episodes=1, env_kwargs=BASE)
+    rows = {r["controller"]: r for r in full.rows}
+    assert rows["passive"]["duration_s"] == rows["lift"]["duration_s"]
+    assert rows["passive"]["band_exits"] == 1 and rows["passive"]["gap_terminations"] == 0
+    assert 0.0 < rows["passive"]["band_exit_share_pct"] < 100.0
+    ep = next(e for e in full.episodes if e["controller"] == "passive")
+    gap_dev_mm = ep["gap_deviation_max_mm"]
+    assert gap_dev_mm > 10.0  # the band is +-10 mm: it was left
+    assert rows["passive"]["gap_min_mm"] <= 10.0 - 0.0 or gap_dev_mm > 10.0
+    stop = benchmark(specs, windy, episodes=1, env_kwargs=BASE, run_past_band_exit=False)
+    srows = {r["controller"]: r for r in stop.rows}
+    assert srows["passive"]["gap_terminations"] == 1
+    assert srows["passive"]["duration_s"] < rows["passive"]["duration_s"]
+
+
+def passive_spec_for_test() -> ControllerSpec:
+    return ControllerSpec("passive", lambda cfg: PassiveController(cfg.n_actions))
+
+
+def test_seed_groups_give_the_mean_and_a_bootstrap_interval() -> None:
+    specs = [passive_spec_for_test()]
+    for k, value in enumerate((0.1, 0.2, 0.3)):
+        specs.append(
+            ControllerSpec(f"const/s{k}", lambda cfg, v=value: Constant(6, v), group="const")
+        )
+    res = benchmark(specs, [GROUND], episodes=1, env_kwargs=BASE)
+    members = [r for r in res.rows if r["controller"].startswith("const/")]
+    group = next(r for r in res.rows if r["controller"] == "const")
+    assert group["training_seeds"] == 3
+    awk = [m["cabin_vertical_awk"] for m in members]
+    assert group["cabin_vertical_awk"] == pytest.approx(np.mean(awk))
+    lo, hi = group["cabin_vertical_awk_ci95"]
+    assert min(awk) <= lo <= group["cabin_vertical_awk"] <= hi <= max(awk)
+    red = [m["vertical_awk_reduction_pct"] for m in members]
+    assert group["vertical_awk_reduction_pct"] == pytest.approx(np.mean(red))
+
+
+def test_seed_interval() -> None:
+    mean, lo, hi = seed_interval([1.0, 2.0, 3.0])
+    assert mean == 2.0 and 1.0 <= lo < 2.0 < hi <= 3.0
+    assert seed_interval([5.0, 5.0, 5.0]) == (5.0, 5.0, 5.0)
+    mean, lo, hi = seed_interval([4.0])
+    assert mean == 4.0 and np.isnan(lo) and np.isnan(hi)

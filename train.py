@@ -5,6 +5,9 @@
     python train.py --env-kwargs '{"wind_speed": [0, 30]}' --out runs/windy
 
 The logic is in agents/training.py; hyperparameters in agents/hyperparams/ALGO.yml.
+Every argument is checked before anything is written (bad ones: one line, exit status 2).
+SIGINT (Ctrl-C) or SIGTERM stops the training, saves the model so far and exits with status 130
+or 143 without the benchmark.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ import json
 import sys
 from pathlib import Path
 
-from agents.training import ALGOS, ENV_IDS, TrainArgs, train
+from agents.training import ALGOS, ENV_IDS, TrainArgs, TrainingInterrupted, train
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -43,7 +46,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--out", type=Path, default=None, help="run folder (default runs/ALGO_ENV_seedS)"
     )
-    p.add_argument("--overwrite", action="store_true", help="replace an existing run folder")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing run folder written by train.py (only once the new run is done)",
+    )
     p.add_argument(
         "--no-benchmark",
         action="store_true",
@@ -52,7 +59,18 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--benchmark-episodes", type=int, default=3)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--verbose", type=int, default=0)
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="threads of torch and of the compiled physics (numba), >= 1 (default 1)",
+    )
     return p
+
+
+def _error(message: object) -> int:
+    print(f"train.py: error: {' '.join(str(message).split())}", file=sys.stderr)
+    return 2
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -62,17 +80,15 @@ def main(argv: list[str] | None = None) -> int:
         if not isinstance(env_kwargs, dict):
             raise ValueError
     except ValueError:
-        print(
-            f"train.py: error: --env-kwargs must be a JSON object, got {args.env_kwargs!r}",
-            file=sys.stderr,
-        )
-        return 2
+        return _error(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
     if args.total_timesteps is not None and args.total_timesteps < 1:
-        print("train.py: error: --total-timesteps must be >= 1", file=sys.stderr)
-        return 2
+        return _error(f"--total-timesteps must be >= 1, got {args.total_timesteps}")
     if args.n_envs is not None and args.n_envs < 1:
-        print("train.py: error: --n-envs must be >= 1", file=sys.stderr)
-        return 2
+        return _error(f"--n-envs must be >= 1, got {args.n_envs}")
+    if args.threads < 1:
+        return _error(f"--threads must be >= 1, got {args.threads}")
+    if args.benchmark_episodes < 1:
+        return _error(f"--benchmark-episodes must be >= 1, got {args.benchmark_episodes}")
     targs = TrainArgs(
         algo=args.algo,
         env_id=args.env_id,
@@ -85,17 +101,24 @@ def main(argv: list[str] | None = None) -> int:
         overwrite=args.overwrite,
         progress_bar=not args.no_progress,
         verbose=args.verbose,
+        threads=args.threads,
     )
     try:
         out = train(targs)
-    except (ValueError, FileExistsError, FileNotFoundError) as exc:
-        print(f"train.py: error: {exc}", file=sys.stderr)
-        return 2
+    except TrainingInterrupted as exc:
+        print(f"train.py: {exc}; no benchmark", file=sys.stderr)
+        return exc.exit_code
+    except (ValueError, OSError) as exc:
+        return _error(exc)
     print(f"run folder: {out}")
     if not args.no_benchmark:
         from agents.benchmark import benchmark_run
 
-        print(benchmark_run(out, episodes=args.benchmark_episodes))
+        try:
+            print(benchmark_run(out, episodes=args.benchmark_episodes))
+        except KeyboardInterrupt:
+            print("train.py: benchmark interrupted; the run folder is complete", file=sys.stderr)
+            return 130
     return 0
 
 

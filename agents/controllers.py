@@ -8,10 +8,18 @@ returns actions of the same leading shape in [-1, 1]. ``reset(mask=None)`` clear
 from __future__ import annotations
 
 import pickle
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
+
+from maglev_env.fileio import atomic_path
+
+# The observation statistics of a VecNormalize as plain arrays (np.load with
+# allow_pickle=False cannot run code), written beside SB3's vecnormalize.pkl.
+NORMALISER_FILE = "vecnormalize.npz"
+NORMALISER_FORMAT = 1
 
 
 class Controller(Protocol):
@@ -40,15 +48,112 @@ class PassiveController:
         return None
 
 
+@dataclass(frozen=True)
+class ObsNormaliser:
+    """The observation transform of a VecNormalize: clip((obs - mean) / sqrt(var + epsilon))."""
+
+    mean: np.ndarray
+    var: np.ndarray
+    count: float
+    clip_obs: float
+    epsilon: float
+    norm_obs: bool
+
+    @classmethod
+    def from_vec_normalize(cls, vec_normalize: Any) -> ObsNormaliser:
+        """The statistics of a Stable-Baselines3 ``VecNormalize`` (Box observations)."""
+        rms = vec_normalize.obs_rms
+        if isinstance(rms, dict):
+            raise ValueError("dictionary observation spaces are not supported")
+        return cls(
+            mean=np.array(rms.mean, dtype=np.float64),
+            var=np.array(rms.var, dtype=np.float64),
+            count=float(rms.count),
+            clip_obs=float(vec_normalize.clip_obs),
+            epsilon=float(vec_normalize.epsilon),
+            norm_obs=bool(vec_normalize.norm_obs),
+        )
+
+    def save(self, path: str | Path) -> Path:
+        """Write the statistics to ``path`` (.npz, plain arrays only), atomically."""
+        path = Path(path)
+        with atomic_path(path) as tmp:
+            np.savez(
+                tmp,
+                format=np.int64(NORMALISER_FORMAT),
+                mean=self.mean,
+                var=self.var,
+                count=np.float64(self.count),
+                clip_obs=np.float64(self.clip_obs),
+                epsilon=np.float64(self.epsilon),
+                norm_obs=np.bool_(self.norm_obs),
+            )
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> ObsNormaliser:
+        """Read statistics written by :meth:`save`; never unpickles anything."""
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                fields = {k: data[k] for k in data.files}
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"{path} is not a normaliser statistics file: {exc}") from None
+        missing = {"mean", "var", "count", "clip_obs", "epsilon", "norm_obs"} - set(fields)
+        if missing:
+            raise ValueError(f"{path} lacks the normaliser field(s) {sorted(missing)}")
+        mean = np.asarray(fields["mean"], dtype=np.float64)
+        var = np.asarray(fields["var"], dtype=np.float64)
+        if mean.ndim != 1 or var.shape != mean.shape:
+            raise ValueError(
+                f"{path}: mean and var must be vectors of one length, got shapes "
+                f"{mean.shape} and {var.shape}"
+            )
+        if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(var)) and np.all(var >= 0)):
+            raise ValueError(f"{path}: mean must be finite and var finite and >= 0")
+        clip_obs, epsilon = float(fields["clip_obs"]), float(fields["epsilon"])
+        if not (clip_obs > 0 and epsilon >= 0):
+            raise ValueError(f"{path}: clip_obs must be > 0 and epsilon >= 0")
+        return cls(
+            mean=mean,
+            var=var,
+            count=float(fields["count"]),
+            clip_obs=clip_obs,
+            epsilon=epsilon,
+            norm_obs=bool(fields["norm_obs"]),
+        )
+
+
+def load_normaliser(path: str | Path) -> ObsNormaliser:
+    """The observation statistics in ``path``: the safe ``.npz``, or SB3's ``.pkl``.
+
+    A ``.pkl`` with a ``.npz`` of the same name beside it is read from the ``.npz``: the
+    pickle, which can run code when loaded, is opened only for folders that lack it.
+    """
+    path = Path(path)
+    safe = path.with_suffix(".npz")
+    if safe.is_file():
+        return ObsNormaliser.load(safe)
+    if not path.is_file():
+        raise FileNotFoundError(f"normaliser file {path} does not exist")
+    with open(path, "rb") as fh:
+        vn = pickle.load(fh)
+    return ObsNormaliser.from_vec_normalize(vn)
+
+
 class SB3Controller:
     """A saved Stable-Baselines3 model (and its VecNormalize statistics) as a controller.
 
     Args:
         model_path: ``.zip`` written by ``model.save`` (e.g. ``runs/NAME/best_model.zip``).
-        vecnormalize_path: the ``VecNormalize`` pickle saved with it, or None. Only its
-            observation statistics are used (clip and epsilon as saved).
+        vecnormalize_path: the observation statistics saved with it, or None:
+            ``vecnormalize.npz`` (plain arrays) or the ``VecNormalize`` pickle
+            ``vecnormalize.pkl``, which is read from the ``.npz`` beside it when there is one
+            (see :func:`load_normaliser`). Only the observation statistics are used (clip and
+            epsilon as saved).
         algo: "ppo", "sac" or "td3"; None infers it from the file.
         deterministic: use the mean action.
+
+    The model zip itself holds cloudpickled objects: load only models you trust.
     """
 
     def __init__(
@@ -75,13 +180,18 @@ class SB3Controller:
         self.obs_mean: np.ndarray | None = None
         self.obs_var: np.ndarray | None = None
         if vecnormalize_path is not None:
-            with open(vecnormalize_path, "rb") as fh:
-                vn = pickle.load(fh)
-            if vn.norm_obs:
-                self.obs_mean = vn.obs_rms.mean.copy()
-                self.obs_var = vn.obs_rms.var.copy()
-            self.clip_obs = float(vn.clip_obs)
-            self.epsilon = float(vn.epsilon)
+            stats = load_normaliser(vecnormalize_path)
+            if stats.norm_obs:
+                self.obs_mean = stats.mean.copy()
+                self.obs_var = stats.var.copy()
+            self.clip_obs = stats.clip_obs
+            self.epsilon = stats.epsilon
+            shape = getattr(self.model.observation_space, "shape", None)
+            if stats.norm_obs and shape is not None and stats.mean.shape != tuple(shape):
+                raise ValueError(
+                    f"{vecnormalize_path}: statistics of observations of shape "
+                    f"{stats.mean.shape}, but {model_path} takes {tuple(shape)}"
+                )
 
     def normalise(self, obs: np.ndarray) -> np.ndarray:
         """The VecNormalize observation transform: clip((obs - mean) / sqrt(var + eps))."""

@@ -3,15 +3,26 @@
 A run folder holds everything needed to reuse and to reproduce the run:
 
 - ``config.yml``: the resolved configuration (command line, algorithm, environment id and
-  arguments, hyperparameters, seed, package versions);
+  arguments, hyperparameters, seed, thread counts, package versions);
 - ``tb/``: tensorboard logs; ``monitor.csv``: every training episode (VecMonitor);
 - ``checkpoints/``: periodic model checkpoints;
 - ``best_model.zip``: the best model by periodic evaluation on held-out seeds (the same
   crossings at every evaluation), and
   ``evaluations.npz``: the evaluation history;
-- ``final_model.zip`` (or ``interrupted_model.zip`` after Ctrl-C) and ``vecnormalize.pkl``, the
-  observation normaliser to use with any of the models;
-- ``learning_curve.png``: training episode returns and evaluation returns against steps.
+- ``final_model.zip`` (or ``interrupted_model.zip`` after SIGINT / SIGTERM), and the
+  observation normaliser to use with any of the models: ``vecnormalize.npz`` (plain arrays,
+  what agents.controllers reads) and ``vecnormalize.pkl`` (the VecNormalize pickle, for
+  Stable-Baselines3);
+- ``learning_curve.png``: training episode returns and evaluation returns against steps;
+- ``.maglev_run``: the marker (maglev_env.fileio) that lets ``--overwrite`` replace the folder.
+
+Every argument is checked before anything is written. Every file is written atomically (a
+temporary file renamed over the old one), so an interrupted run never leaves a truncated one. A
+new run folder is written in place; an existing one replaced with ``overwrite`` is only
+replaced at the end: the new run is written to a hidden folder beside it and swapped in, so a
+run that fails leaves the previous one intact. SIGINT (Ctrl-C) and SIGTERM stop the training
+at the next step, save the model so far and raise :class:`TrainingInterrupted`; further signals
+are ignored until everything is saved.
 
 Seeds: the training vehicles are seeded ``seed + i``; evaluation uses ``seed + 10_000``; the
 benchmark (agents.benchmark) uses seeds from 1_000_000, never used here.
@@ -19,24 +30,48 @@ benchmark (agents.benchmark) uses seeds from 1_000_000, never used here.
 
 from __future__ import annotations
 
+import contextlib
+import inspect
 import json
+import math
+import os
 import platform
+import shutil
+import signal
 import sys
+import threading
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 import numpy as np
 import yaml
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
+from maglev_env.envs.maglev_bridge import _config
+from maglev_env.fileio import (
+    OutputFolderError,
+    atomic_path,
+    atomic_write_text,
+    check_output_folder,
+    check_writable,
+    make_temp_folder,
+    replace_folder,
+    write_marker,
+)
+
+from .controllers import NORMALISER_FILE, ObsNormaliser
 from .residual import check_residual
 from .sb3_vec_env import MaglevSB3VecEnv
 
 ALGOS = ("ppo", "sac", "td3")
 ENV_IDS = ("MaglevBridge-v0", "MaglevGround-v0")
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
+REPO_ROOT = HYPERPARAMS_DIR.parents[1]
 EVAL_SEED_OFFSET = 10_000
+RUN_KIND = "run"  # the kind of marker of a train.py run folder
 
 # Keys of a hyperparameter entry that configure the run rather than the algorithm.
 RUN_KEYS = (
@@ -52,6 +87,8 @@ RUN_KEYS = (
     "base",
     "residual_scale",
 )
+# Arguments of the algorithm classes that train() sets itself.
+_SET_BY_TRAIN = ("self", "env", "seed", "device", "tensorboard_log", "verbose", "_init_setup_model")
 
 
 @dataclass
@@ -69,19 +106,155 @@ class TrainArgs:
     overwrite: bool = False
     progress_bar: bool = True
     verbose: int = 0
+    threads: int = 1
+
+
+class TrainingInterrupted(Exception):
+    """Training stopped by a signal; the model so far is saved in ``out`` (None: nothing was)."""
+
+    def __init__(self, signum: int, out: Path | None = None) -> None:
+        self.signum = signum
+        self.out = out
+        name = signal.Signals(signum).name
+        where = f"the model so far is in {out}" if out is not None else "nothing was saved"
+        super().__init__(f"training interrupted by {name}; {where}")
+
+    @property
+    def exit_code(self) -> int:
+        """The shell convention for a process stopped by a signal: 128 + the signal number."""
+        return 128 + self.signum
+
+
+def _algo_class(algo: str) -> Any:
+    from stable_baselines3 import PPO, SAC, TD3
+
+    return {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
 
 
 def load_hyperparams(algo: str, env_id: str, path: Path | None = None) -> dict[str, Any]:
-    """The hyperparameter entry of ``env_id`` in ``path`` (default agents/hyperparams/ALGO.yml)."""
+    """The hyperparameter entry of ``env_id`` in ``path`` (default agents/hyperparams/ALGO.yml).
+
+    Raises FileNotFoundError, or ValueError with a one-line message for a file that is not
+    YAML, not a mapping, or whose entry is missing or not a mapping.
+    """
     if algo not in ALGOS:
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
     path = Path(path) if path is not None else HYPERPARAMS_DIR / f"{algo}.yml"
     if not path.is_file():
         raise FileNotFoundError(f"hyperparameter file {path} does not exist")
-    data = yaml.safe_load(path.read_text()) or {}
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise ValueError(f"hyperparameter file {path} is not UTF-8 text") from None
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise ValueError(
+            f"hyperparameter file {path} is not valid YAML: {exc.problem or exc}{where}"
+        ) from None
+    except yaml.YAMLError as exc:
+        raise ValueError(
+            f"hyperparameter file {path} is not valid YAML: {_one_line(str(exc))}"
+        ) from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ValueError(
+            f"hyperparameter file {path} must map environment ids to entries, "
+            f"got a {type(data).__name__}"
+        )
     if env_id not in data:
-        raise ValueError(f"{path} has no entry for {env_id!r} (entries: {sorted(data)})")
-    return dict(data[env_id])
+        raise ValueError(f"{path} has no entry for {env_id!r} (entries: {sorted(map(str, data))})")
+    entry = data[env_id]
+    if not isinstance(entry, dict):
+        raise ValueError(
+            f"{path}: the entry {env_id!r} must be a mapping of hyperparameters, got {entry!r}"
+        )
+    return dict(entry)
+
+
+def _positive_int(value: Any, name: str, source: str) -> int:
+    # YAML reads 3.0e6 as a float: whole numbers are accepted as such.
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{source}: {name} must be an integer >= 1, got {value!r}")
+    if isinstance(value, float) and not (math.isfinite(value) and value.is_integer()):
+        raise ValueError(f"{source}: {name} must be an integer >= 1, got {value!r}")
+    if value < 1:
+        raise ValueError(f"{source}: {name} must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
+def _mapping(value: Any, name: str, source: str) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        raise ValueError(f"{source}: {name} must be a mapping, got {value!r}")
+    return dict(value)
+
+
+def check_hyperparams(algo: str, hyperparams: dict[str, Any], source: str) -> None:
+    """Refuse keys that the algorithm's constructor does not take (typos, another algorithm's)."""
+    allowed = set(inspect.signature(_algo_class(algo).__init__).parameters) - set(_SET_BY_TRAIN)
+    allowed.discard("action_noise")  # built from the run key action_noise
+    unknown = sorted(set(map(str, hyperparams)) - allowed)
+    if unknown:
+        raise ValueError(
+            f"{source}: unknown {algo.upper()} hyperparameter(s) {unknown}; allowed: "
+            f"{sorted(allowed)}, and the run keys {list(RUN_KEYS)}"
+        )
+
+
+def _check_normalize(value: Any, source: str) -> dict[str, Any] | None:
+    if value is None or value is False:
+        return None
+    if not isinstance(value, dict):
+        raise ValueError(
+            f"{source}: normalize must be a mapping of VecNormalize arguments, or null, "
+            f"got {value!r}"
+        )
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    allowed = set(inspect.signature(VecNormalize.__init__).parameters) - {"self", "venv"}
+    allowed.discard("training")
+    unknown = sorted(set(map(str, value)) - allowed)
+    if unknown:
+        raise ValueError(
+            f"{source}: unknown normalize argument(s) {unknown}; allowed: {sorted(allowed)}"
+        )
+    return dict(value) or None
+
+
+def _check_action_noise(value: Any, algo: str, source: str) -> dict[str, Any] | None:
+    if value is None or value is False:
+        return None
+    if algo == "ppo":
+        raise ValueError(f"{source}: action_noise applies to sac and td3, not ppo")
+    if not isinstance(value, dict) or set(value) - {"type", "sigma"}:
+        raise ValueError(
+            f"{source}: action_noise must be a mapping {{type: normal, sigma: S}}, got {value!r}"
+        )
+    if value.get("type", "normal") != "normal":
+        raise ValueError(f"{source}: action_noise type must be 'normal', got {value['type']!r}")
+    sigma = value.get("sigma", 0.1)
+    if isinstance(sigma, bool) or not isinstance(sigma, (int, float)) or not 0 <= sigma < 10:
+        raise ValueError(f"{source}: action_noise sigma must be a number in [0, 10), got {sigma!r}")
+    return dict(value)
+
+
+def _check_env_kwargs(kwargs: dict[str, Any], env_id: str, name: str) -> None:
+    """Build the task configuration the environment would build, to report a bad argument now."""
+    reserved = {"on_bridge", "num_envs", "base", "residual_scale", "reseed", "bridge"}
+    clash = sorted(reserved & set(kwargs))
+    if clash:
+        raise ValueError(f"{name}: {clash} cannot be set as environment arguments")
+    try:
+        _config(_ranges(kwargs), env_id == "MaglevBridge-v0")
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: {_one_line(str(exc))}") from None
 
 
 def make_vec_env(
@@ -123,21 +296,45 @@ def _ranges(kwargs: dict[str, Any]) -> dict[str, Any]:
 
 
 def resolve(args: TrainArgs) -> dict[str, Any]:
-    """The full configuration of a run (what config.yml records)."""
+    """The full configuration of a run (what config.yml records), every part of it checked.
+
+    Raises ValueError (one line, naming the parameter) or FileNotFoundError; writes nothing.
+    """
+    if args.env_id not in ENV_IDS:
+        raise ValueError(f"env_id must be one of {ENV_IDS}, got {args.env_id!r}")
+    if not isinstance(args.env_kwargs, dict):
+        raise ValueError(f"env_kwargs must be a mapping, got {args.env_kwargs!r}")
+    for name in ("n_envs", "total_timesteps"):
+        value = getattr(args, name)
+        if value is not None:
+            _positive_int(value, name, "arguments")
+    _positive_int(args.threads, "threads", "arguments")
+    hp_path = Path(args.config or HYPERPARAMS_DIR / f"{args.algo}.yml")
     hp = load_hyperparams(args.algo, args.env_id, args.config)
+    source = f"{hp_path} ({args.env_id})"
     run = {k: hp.pop(k) for k in RUN_KEYS if k in hp}
-    env_kwargs = {**run.get("env_kwargs", {}), **args.env_kwargs}
-    eval_kwargs = {**env_kwargs, **run.get("eval_env_kwargs", {})}
+    check_hyperparams(args.algo, hp, source)
+    env_kwargs = {**_mapping(run.get("env_kwargs"), "env_kwargs", source), **args.env_kwargs}
+    eval_kwargs = {**env_kwargs, **_mapping(run.get("eval_env_kwargs"), "eval_env_kwargs", source)}
     for key in ("speed_kmh", "wind_speed", "load"):
         if key in args.env_kwargs:  # a scenario the user fixed applies to evaluation too
             eval_kwargs[key] = args.env_kwargs[key]
-    n_envs = args.n_envs or int(run.get("n_envs", 4))
-    total = args.total_timesteps or int(run.get("total_timesteps", 100_000))
-    if n_envs < 1 or total < 1:
-        raise ValueError("n_envs and total_timesteps must be >= 1")
+    _check_env_kwargs(env_kwargs, args.env_id, "env_kwargs")
+    _check_env_kwargs(eval_kwargs, args.env_id, "eval_env_kwargs")
+    n_envs = args.n_envs or _positive_int(run.get("n_envs", 4), "n_envs", source)
+    total = args.total_timesteps or _positive_int(
+        run.get("total_timesteps", 100_000), "total_timesteps", source
+    )
+    eval_freq = _positive_int(run.get("eval_freq", 50_000), "eval_freq", source)
     base = run.get("base")
-    residual_scale = float(run.get("residual_scale", 1.0))
-    check_residual(base, residual_scale)
+    scale = run.get("residual_scale", 1.0)
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)):
+        raise ValueError(f"{source}: residual_scale must be a number, got {scale!r}")
+    residual_scale = float(scale)
+    try:
+        check_residual(base, residual_scale)
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from None
     return {
         "algo": args.algo,
         "env_id": args.env_id,
@@ -146,15 +343,18 @@ def resolve(args: TrainArgs) -> dict[str, Any]:
         "total_timesteps": total,
         "env_kwargs": env_kwargs,
         "eval_env_kwargs": eval_kwargs,
-        "normalize": run.get("normalize"),
-        "eval_freq": int(run.get("eval_freq", 50_000)),
-        "n_eval_episodes": int(run.get("n_eval_episodes", 2)),
-        "checkpoint_freq": int(run.get("checkpoint_freq", run.get("eval_freq", 50_000))),
-        "action_noise": run.get("action_noise"),
+        "normalize": _check_normalize(run.get("normalize"), source),
+        "eval_freq": eval_freq,
+        "n_eval_episodes": _positive_int(run.get("n_eval_episodes", 2), "n_eval_episodes", source),
+        "checkpoint_freq": _positive_int(
+            run.get("checkpoint_freq", eval_freq), "checkpoint_freq", source
+        ),
+        "action_noise": _check_action_noise(run.get("action_noise"), args.algo, source),
         "base": base,
         "residual_scale": residual_scale,
         "hyperparams": hp,
-        "hyperparams_file": _shown(Path(args.config or HYPERPARAMS_DIR / f"{args.algo}.yml")),
+        "hyperparams_file": _shown(hp_path),
+        "threads": args.threads,
         "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
         "versions": _versions(),
     }
@@ -162,9 +362,8 @@ def resolve(args: TrainArgs) -> dict[str, Any]:
 
 def _shown(path: Path) -> str:
     """``path`` relative to the repository when inside it (what another checkout would use)."""
-    root = HYPERPARAMS_DIR.parents[1]
     try:
-        return str(path.resolve().relative_to(root))
+        return str(path.resolve().relative_to(REPO_ROOT))
     except ValueError:
         return str(path)
 
@@ -186,117 +385,366 @@ def _versions() -> dict[str, str]:
     }
 
 
+def set_threads(n: int) -> dict[str, int | None]:
+    """Use ``n`` threads in torch and numba; returns the counts in effect.
+
+    torch's inter-op count can be set once per process only, before any parallel work: a later
+    call keeps the count in effect. numba's count is bounded by ``NUMBA_NUM_THREADS`` (the
+    pool size fixed at import); None when numba is not installed.
+    """
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ValueError(f"threads must be an integer >= 1, got {n!r}")
+    import torch
+
+    torch.set_num_threads(n)
+    with contextlib.suppress(RuntimeError):
+        torch.set_num_interop_threads(n)
+    counts: dict[str, int | None] = {
+        "torch": torch.get_num_threads(),
+        "torch_interop": torch.get_num_interop_threads(),
+        "numba": None,
+    }
+    try:
+        import numba
+    except ImportError:
+        return counts
+    numba.set_num_threads(min(n, int(numba.config.NUMBA_NUM_THREADS)))
+    counts["numba"] = int(numba.get_num_threads())
+    return counts
+
+
 def default_out(algo: str, env_id: str, seed: int) -> Path:
     return Path("runs") / f"{algo}_{env_id.split('-')[0].lower()}_seed{seed}"
 
 
-def prepare_out(out: Path, overwrite: bool) -> None:
-    """Create the run folder; refuse to reuse a non-empty one unless ``overwrite``."""
-    if out.exists() and any(out.iterdir()):
-        if not overwrite:
-            raise FileExistsError(
-                f"run folder {out} exists and is not empty; pass --overwrite to replace it"
-            )
-        import shutil
+def check_out(out: Path, overwrite: bool) -> bool:
+    """Check the run folder ``out`` before anything is written; True if it will be replaced.
 
-        shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
+    Refused: a file; the current folder or a parent of it; the repository or a parent of it;
+    a non-empty folder without ``overwrite``; with ``overwrite``, a folder that is not a run
+    folder (no run marker) or that holds other run folders; a location that is not writable.
+    """
+    replaces = check_output_folder(out, RUN_KIND, overwrite, "--out", protected=(REPO_ROOT,))
+    # Where files will be created: beside a folder that is replaced, in an empty one, or in
+    # the nearest existing parent of a new one.
+    target = out.absolute().parent if replaces else out.absolute()
+    while not target.exists():
+        target = target.parent
+    try:
+        check_writable(target)
+    except OSError as exc:
+        raise OutputFolderError(f"--out {out}: {exc}") from None
+    return replaces
+
+
+def save_model(model: Any, path: Path) -> Path:
+    """``model.save`` to ``path`` (.zip) through a temporary file: never a truncated zip."""
+    path = Path(path)
+    if path.suffix != ".zip":
+        path = path.with_name(path.name + ".zip")
+    with atomic_path(path) as tmp:
+        # The tensorboard folder may be a temporary one (see train); nothing needs it later.
+        model.save(tmp, exclude=["tensorboard_log"])
+    return path
+
+
+def save_normaliser(venv: Any, folder: Path) -> None:
+    """vecnormalize.pkl (the VecNormalize pickle) and vecnormalize.npz (plain arrays)."""
+    with atomic_path(folder / "vecnormalize.pkl") as tmp:
+        venv.save(str(tmp))
+    ObsNormaliser.from_vec_normalize(venv).save(folder / NORMALISER_FILE)
+
+
+class _Signals:
+    """SIGINT and SIGTERM while training: stop and save instead of dying mid-write.
+
+    Before :meth:`defer` a signal raises :class:`TrainingInterrupted` at once (nothing to
+    save yet); after it, the first signal is recorded for the training loop to stop at its
+    next step, and every later one is ignored, so a second Ctrl-C cannot cut a save short. A
+    signal ignored when the process started (a background job) stays ignored, as Python does
+    for SIGINT. Handlers can only be set in the main thread; elsewhere nothing changes.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self.deferred = False
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> _Signals:
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                previous = signal.getsignal(sig)
+                if previous is signal.SIG_IGN:
+                    continue
+                self._previous[sig] = signal.SIG_DFL if previous is None else previous
+                signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, previous in self._previous.items():
+            signal.signal(sig, previous)
+
+    def defer(self) -> None:
+        self.deferred = True
+
+    def _handle(self, signum: int, frame: FrameType | None) -> None:
+        # No printing here: a handler that writes to a stream the interrupted code is writing
+        # to raises "reentrant call".
+        if self.received is not None:
+            return
+        self.received = signum
+        if not self.deferred:
+            self.deferred = True
+            raise TrainingInterrupted(signum)
+
+
+class _Stop(BaseCallback):
+    """Ends model.learn at the step after a signal; says when training starts."""
+
+    def __init__(self, signals: _Signals, message: str) -> None:
+        super().__init__()
+        self.signals, self.message = signals, message
+
+    def _on_training_start(self) -> None:
+        print(self.message, file=sys.stderr, flush=True)
+
+    def _on_step(self) -> bool:
+        return self.signals.received is None
+
+
+class _Eval(EvalCallback):
+    """EvalCallback that writes its files atomically and stops evaluating on a signal."""
+
+    def __init__(self, *args: Any, signals: _Signals, folder: Path, **kwargs: Any) -> None:
+        super().__init__(
+            *args,
+            callback_on_new_best=_SaveBest(folder / "best_model.zip"),
+            callback_after_eval=_KeepEvaluations(folder / ".evaluations.partial.npz", folder),
+            best_model_save_path=None,
+            log_path=str(folder),
+            **kwargs,
+        )
+        self.signals = signals
+        # np.savez writes here; _KeepEvaluations renames it to evaluations.npz once complete.
+        self.log_path = str(folder / ".evaluations.partial")
+
+    def _on_step(self) -> bool:
+        if self.signals.received is not None:
+            return False
+        return super()._on_step()
+
+    def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
+        # Called at every evaluation step: an evaluation (minutes on the bridge) is abandoned.
+        if self.signals.received is not None:
+            raise TrainingInterrupted(self.signals.received)
+        super()._log_success_callback(locals_, globals_)
+
+
+class _SaveBest(BaseCallback):
+    def __init__(self, path: Path) -> None:
+        super().__init__()
+        self.path = path
+
+    def _on_step(self) -> bool:
+        save_model(self.model, self.path)
+        return True
+
+
+class _KeepEvaluations(BaseCallback):
+    def __init__(self, partial: Path, folder: Path) -> None:
+        super().__init__()
+        self.partial, self.folder = partial, folder
+
+    def _on_step(self) -> bool:
+        if self.partial.is_file():
+            os.replace(self.partial, self.folder / "evaluations.npz")
+        return True
+
+
+class _Checkpoint(BaseCallback):
+    """CheckpointCallback with atomic saves."""
+
+    def __init__(self, save_freq: int, folder: Path, prefix: str) -> None:
+        super().__init__()
+        self.save_freq, self.folder, self.prefix = save_freq, folder, prefix
+
+    def _init_callback(self) -> None:
+        self.folder.mkdir(parents=True, exist_ok=True)
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.save_freq == 0:
+            save_model(self.model, self.folder / f"{self.prefix}_{self.num_timesteps}_steps.zip")
+        return True
 
 
 def train(args: TrainArgs) -> Path:
-    """Train, save everything in the run folder (see the module docstring), return the folder."""
-    import torch
-    from stable_baselines3 import PPO, SAC, TD3
-    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
-    from stable_baselines3.common.noise import NormalActionNoise
+    """Train, save everything in the run folder (see the module docstring), return the folder.
 
+    Raises ValueError, FileNotFoundError, FileExistsError or OutputFolderError (a ValueError)
+    before anything is written; :class:`TrainingInterrupted` after SIGINT or SIGTERM, once the
+    model so far is saved.
+    """
     cfg = resolve(args)
     out = Path(args.out) if args.out is not None else default_out(args.algo, args.env_id, args.seed)
-    prepare_out(out, args.overwrite)
-    (out / "config.yml").write_text(yaml.safe_dump(_plain(cfg), sort_keys=False))
-    torch.set_num_threads(1)  # the physics batch and the small networks share two cores
+    check_out(out, args.overwrite)
+    cfg["thread_counts"] = set_threads(args.threads)
 
-    residual = {"base": cfg["base"], "residual_scale": cfg["residual_scale"]}
-    venv = make_vec_env(
-        cfg["env_id"], cfg["env_kwargs"], cfg["n_envs"], cfg["seed"], cfg["normalize"], **residual
-    )
-    eval_env = make_vec_env(
-        cfg["env_id"],
-        cfg["eval_env_kwargs"],
-        1,
-        cfg["seed"] + EVAL_SEED_OFFSET,
-        cfg["normalize"],
-        training=False,
-        **residual,
-    )
-    if cfg["normalize"]:
-        eval_env.norm_reward = False
+    with _Signals() as signals:
+        residual = {"base": cfg["base"], "residual_scale": cfg["residual_scale"]}
+        venv = make_vec_env(
+            cfg["env_id"],
+            cfg["env_kwargs"],
+            cfg["n_envs"],
+            cfg["seed"],
+            cfg["normalize"],
+            **residual,
+        )
+        eval_env = None
+        try:
+            eval_env = make_vec_env(
+                cfg["env_id"],
+                cfg["eval_env_kwargs"],
+                1,
+                cfg["seed"] + EVAL_SEED_OFFSET,
+                cfg["normalize"],
+                training=False,
+                **residual,
+            )
+            if cfg["normalize"]:
+                eval_env.norm_reward = False
+            model = _make_model(cfg, venv, args.verbose)
+            _run(cfg, args, model, venv, eval_env, out, signals)
+        finally:
+            venv.close()
+            if eval_env is not None:
+                eval_env.close()
+    if signals.received is not None:
+        raise TrainingInterrupted(signals.received, out)
+    return out
 
-    classes = {"ppo": PPO, "sac": SAC, "td3": TD3}
+
+def _make_model(cfg: dict[str, Any], venv: Any, verbose: int) -> Any:
+    from stable_baselines3.common.noise import NormalActionNoise
+
     hp = dict(cfg["hyperparams"])
     policy = hp.pop("policy", "MlpPolicy")
     if cfg["action_noise"]:
         sigma = float(cfg["action_noise"].get("sigma", 0.1))
         n = venv.action_space.shape[0]
         hp["action_noise"] = NormalActionNoise(np.zeros(n), sigma * np.ones(n))
-    model = classes[args.algo](
-        policy,
-        venv,
-        seed=cfg["seed"],
-        device="cpu",
-        tensorboard_log=str(out / "tb"),
-        verbose=args.verbose,
-        **hp,
-    )
-    every = max(cfg["eval_freq"] // cfg["n_envs"], 1)
-    episodes = _EpisodeLog()
-    callbacks = CallbackList(
-        [
-            EvalCallback(
-                eval_env,
-                n_eval_episodes=cfg["n_eval_episodes"],
-                eval_freq=every,
-                best_model_save_path=str(out),
-                log_path=str(out),
-                deterministic=True,
-                verbose=args.verbose,
-            ),
-            CheckpointCallback(
-                max(cfg["checkpoint_freq"] // cfg["n_envs"], 1),
-                str(out / "checkpoints"),
-                name_prefix=args.algo,
-            ),
-            episodes.callback(),
-        ]
-    )
-    start = time.perf_counter()
-    final = "final_model"
     try:
-        model.learn(
-            cfg["total_timesteps"],
-            callback=callbacks,
-            progress_bar=args.progress_bar,
-            tb_log_name=args.algo,
+        return _algo_class(cfg["algo"])(
+            policy, venv, seed=cfg["seed"], device="cpu", verbose=verbose, **hp
         )
-    except KeyboardInterrupt:
-        final = "interrupted_model"
-        print(f"\ninterrupted: saving the model so far to {out / final}.zip", file=sys.stderr)
-    wall = time.perf_counter() - start
-    model.save(out / final)
-    if cfg["normalize"]:
-        venv.save(str(out / "vecnormalize.pkl"))
-    episodes.write(out / "monitor.csv")
-    summary = {
-        "wall_time_s": wall,
-        "timesteps": int(model.num_timesteps),
-        "fps": model.num_timesteps / wall if wall > 0 else None,
-        "final_model": final,
-    }
-    (out / "training.json").write_text(json.dumps(summary, indent=2))
-    learning_curve(out)
-    venv.close()
-    eval_env.close()
-    return out
+    except (TypeError, ValueError, KeyError, AssertionError) as exc:
+        raise ValueError(
+            f"{cfg['hyperparams_file']} ({cfg['env_id']}): the {cfg['algo'].upper()} "
+            f"hyperparameters are not accepted: {_one_line(str(exc))}"
+        ) from None
+
+
+def _run(
+    cfg: dict[str, Any],
+    args: TrainArgs,
+    model: Any,
+    venv: Any,
+    eval_env: Any,
+    out: Path,
+    signals: _Signals,
+) -> None:
+    """Learn in ``out`` (or in a folder beside it that replaces it at the end) and save."""
+    from stable_baselines3.common.callbacks import CallbackList
+
+    replaces = check_out(out, args.overwrite)  # again: setting up took a while
+    created = not out.exists()
+    if replaces:
+        folder = make_temp_folder(out, RUN_KIND, tool="train.py")
+        where = f"{folder} (replaces {out} when done)"
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        folder, where = out, str(out)
+    learning = False
+    try:
+        if not replaces:
+            write_marker(folder, RUN_KIND, tool="train.py")
+        atomic_write_text(folder / "config.yml", yaml.safe_dump(_plain(cfg), sort_keys=False))
+        model.tensorboard_log = str(folder / "tb")
+        episodes = _EpisodeLog()
+        n_envs = cfg["n_envs"]
+        callbacks = CallbackList(
+            [
+                _Stop(
+                    signals,
+                    f"training {cfg['algo'].upper()} on {cfg['env_id']} for "
+                    f"{cfg['total_timesteps']} steps in {where}; Ctrl-C stops and saves",
+                ),
+                _Eval(
+                    eval_env,
+                    n_eval_episodes=cfg["n_eval_episodes"],
+                    eval_freq=max(cfg["eval_freq"] // n_envs, 1),
+                    deterministic=True,
+                    verbose=args.verbose,
+                    signals=signals,
+                    folder=folder,
+                ),
+                _Checkpoint(
+                    max(cfg["checkpoint_freq"] // n_envs, 1), folder / "checkpoints", cfg["algo"]
+                ),
+                episodes.callback(),
+            ]
+        )
+        signals.defer()  # from here a signal stops training and the model is saved
+        learning = True
+        start = time.perf_counter()
+        # TrainingInterrupted comes from inside an evaluation: the model is as after its last
+        # update.
+        with contextlib.suppress(TrainingInterrupted):
+            model.learn(
+                cfg["total_timesteps"],
+                callback=callbacks,
+                progress_bar=args.progress_bar,
+                tb_log_name=cfg["algo"],
+            )
+        wall = time.perf_counter() - start
+        final = "final_model" if signals.received is None else "interrupted_model"
+        if signals.received is not None:
+            name = signal.Signals(signals.received).name
+            print(
+                f"\n{name}: saving the model so far to {out / final}.zip",
+                file=sys.stderr,
+                flush=True,
+            )
+        save_model(model, folder / f"{final}.zip")
+        if cfg["normalize"]:
+            save_normaliser(venv, folder)
+        episodes.write(folder / "monitor.csv")
+        summary = {
+            "wall_time_s": wall,
+            "timesteps": int(model.num_timesteps),
+            "fps": model.num_timesteps / wall if wall > 0 else None,
+            "final_model": final,
+            "interrupted_by": None
+            if signals.received is None
+            else signal.Signals(signals.received).name,
+        }
+        atomic_write_text(folder / "training.json", json.dumps(summary, indent=2) + "\n")
+        learning_curve(folder)
+    except BaseException:
+        if not learning:  # nothing of value yet: leave no folder that blocks a rerun
+            shutil.rmtree(folder, ignore_errors=True)
+            if folder == out and not created:
+                out.mkdir(exist_ok=True)
+        elif replaces:
+            print(f"train: the unfinished run is kept in {folder}", file=sys.stderr)
+        raise
+    if replaces:
+        try:
+            check_out(out, args.overwrite)  # unchanged since the start?
+        except (OutputFolderError, FileExistsError) as exc:
+            raise OutputFolderError(f"{exc}; the new run is kept in {folder}") from None
+        replace_folder(folder, out)
 
 
 class _EpisodeLog:
@@ -322,7 +770,7 @@ class _EpisodeLog:
 
     def write(self, path: Path) -> None:
         lines = ["timesteps,return,length"] + [f"{s},{r},{n}" for s, r, n in self.rows]
-        path.write_text("\n".join(lines) + "\n")
+        atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 def learning_curve(out: Path) -> Path | None:
@@ -336,7 +784,8 @@ def learning_curve(out: Path) -> Path | None:
         return None
     fig, ax = plt.subplots(figsize=(7, 4))
     monitor = out / "monitor.csv"
-    if monitor.is_file():
+    # A run stopped before its first episode ended has the header only.
+    if monitor.is_file() and len(monitor.read_text().splitlines()) > 1:
         data = np.loadtxt(monitor, delimiter=",", skiprows=1, ndmin=2)
         if data.size:
             ax.plot(data[:, 0], data[:, 1], ".", ms=3, alpha=0.5, label="training episodes")
@@ -361,10 +810,12 @@ def learning_curve(out: Path) -> Path | None:
     ax.set_ylabel("episode return")
     ax.set_yscale("symlog")
     ax.set_title(f"{cfg['algo'].upper()} on {cfg['env_id']}, seed {cfg['seed']}", fontsize=10)
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
     fig.tight_layout()
     path = out / "learning_curve.png"
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
     plt.close(fig)
     return path
 

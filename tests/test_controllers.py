@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import pickle
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, cast
 
 import gymnasium
@@ -231,3 +233,86 @@ def test_skyhook_signs() -> None:
 def test_bad_configs_raise(make: Callable[[], object], match: str) -> None:
     with pytest.raises(ValueError, match=match):
         make()
+
+
+def _normaliser(n: int = 3) -> Any:
+    from agents.controllers import ObsNormaliser
+
+    return ObsNormaliser(
+        mean=np.arange(n, dtype=np.float64),
+        var=np.full(n, 4.0),
+        count=10.0,
+        clip_obs=5.0,
+        epsilon=1e-8,
+        norm_obs=True,
+    )
+
+
+class _Payload:
+    """A pickle that runs code when loaded: it creates ``path``."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = str(path)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (exec, (f"open({self.path!r}, 'w').close()",))
+
+
+def test_normaliser_npz_is_read_instead_of_the_pickle(tmp_path: Path) -> None:
+    from agents.controllers import ObsNormaliser, load_normaliser
+
+    ran = tmp_path / "payload_ran"
+    (tmp_path / "vecnormalize.pkl").write_bytes(pickle.dumps(_Payload(ran)))
+    stats = _normaliser()
+    stats.save(tmp_path / "vecnormalize.npz")
+    loaded = load_normaliser(tmp_path / "vecnormalize.pkl")
+    assert not ran.exists()
+    np.testing.assert_array_equal(loaded.mean, stats.mean)
+    assert (loaded.var.tolist(), loaded.clip_obs, loaded.norm_obs) == ([4.0] * 3, 5.0, True)
+    assert ObsNormaliser.load(tmp_path / "vecnormalize.npz").count == 10.0
+
+
+def test_normaliser_file_refuses_pickles_and_bad_statistics(tmp_path: Path) -> None:
+    from agents.controllers import ObsNormaliser
+
+    path = tmp_path / "stats.npz"
+    np.savez(path, mean=np.array([object()], dtype=object), var=np.ones(1))
+    with pytest.raises(ValueError, match="not a normaliser statistics file"):
+        ObsNormaliser.load(path)
+    np.savez(path, mean=np.zeros(2), var=np.ones(2))
+    with pytest.raises(ValueError, match="lacks"):
+        ObsNormaliser.load(path)
+    fields = {"count": 1.0, "clip_obs": 10.0, "epsilon": 1e-8, "norm_obs": True}
+    np.savez(path, mean=np.zeros(2), var=np.ones(3), **fields)
+    with pytest.raises(ValueError, match="shapes"):
+        ObsNormaliser.load(path)
+    np.savez(path, mean=np.zeros(2), var=-np.ones(2), **fields)
+    with pytest.raises(ValueError, match="var"):
+        ObsNormaliser.load(path)
+
+
+def test_sb3_controller_reads_the_npz_and_checks_its_shape(tmp_path: Path) -> None:
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.controllers import NORMALISER_FILE, ObsNormaliser, SB3Controller
+    from agents.sb3_vec_env import MaglevSB3VecEnv
+
+    venv = VecNormalize(MaglevSB3VecEnv(num_envs=1, on_bridge=False, wind_speed=0.0))
+    venv.obs_rms.mean[:] = 0.5
+    PPO("MlpPolicy", venv, n_steps=32, batch_size=32, seed=0, device="cpu").save(
+        tmp_path / "model.zip"
+    )
+    venv.save(str(tmp_path / "vecnormalize.pkl"))
+    ObsNormaliser.from_vec_normalize(venv).save(tmp_path / NORMALISER_FILE)
+    by_pickle = SB3Controller(tmp_path / "model.zip", tmp_path / "vecnormalize.pkl")
+    (tmp_path / NORMALISER_FILE).rename(tmp_path / "safe.npz")  # the pickle alone
+    pickled = SB3Controller(tmp_path / "model.zip", tmp_path / "vecnormalize.pkl")
+    safe = SB3Controller(tmp_path / "model.zip", tmp_path / "safe.npz")
+    obs = np.linspace(-1.0, 1.0, venv.observation_space.shape[0]).astype(np.float32)
+    np.testing.assert_array_equal(safe.normalise(obs), pickled.normalise(obs))
+    np.testing.assert_array_equal(safe.act(obs), by_pickle.act(obs))
+    _normaliser(3).save(tmp_path / "wrong.npz")
+    with pytest.raises(ValueError, match="shape"):
+        SB3Controller(tmp_path / "model.zip", tmp_path / "wrong.npz")

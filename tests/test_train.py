@@ -1,11 +1,18 @@
-"""train.py end to end through a subprocess, for each algorithm."""
+"""train.py end to end through a subprocess, for each algorithm; its checks and signals."""
 
 from __future__ import annotations
 
+import contextlib
+import json
+import os
+import queue
 import signal
 import subprocess
 import sys
+import threading
 import time
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -14,37 +21,55 @@ import yaml
 
 pytest.importorskip("stable_baselines3")
 
+from agents import training
+from agents.training import TrainingInterrupted, _Signals
+from maglev_env.fileio import MARKER, read_marker, write_marker
+from train import main as train_main
+
 ROOT = Path(__file__).resolve().parents[1]
+SHORT = ["--total-timesteps", "300", "--n-envs", "2", "--no-benchmark", "--no-progress"]
 
 
 def _train(out: Path, *extra: str, timeout: float = 240) -> subprocess.CompletedProcess:
-    cmd = [
-        sys.executable,
-        "train.py",
-        "--total-timesteps",
-        "300",
-        "--n-envs",
-        "2",
-        "--out",
-        str(out),
-        "--no-benchmark",
-        "--no-progress",
-        *extra,
-    ]
+    cmd = [sys.executable, "train.py", *SHORT, "--out", str(out), *extra]
     return subprocess.run(
         cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout, check=False
     )
 
 
+def _fake_run(path: Path) -> Path:
+    """A run folder as train.py marks it, with a file to tell whether it was replaced."""
+    path.mkdir(parents=True)
+    write_marker(path, "run", tool="train.py")
+    (path / "config.yml").write_text("algo: ppo\n")
+    (path / "old_model.zip").write_bytes(b"old run")
+    return path
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+
+def _main(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str]:
+    code = train_main([*SHORT, *argv])
+    return code, capsys.readouterr().err
+
+
 @pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
 def test_train_writes_the_run_folder(tmp_path: Path, algo: str) -> None:
     out = tmp_path / algo
-    done = _train(out, "--algo", algo, "--seed", "3", "--env-kwargs", '{"wind_speed": 10}')
+    # 2 threads where they cost nothing: 300 steps of TD3 do no gradient step.
+    threads = 2 if algo == "td3" else 1
+    env_kwargs = '{"wind_speed": 10}'
+    done = _train(
+        out, "--algo", algo, "--seed", "3", "--env-kwargs", env_kwargs, "--threads", str(threads)
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     for name in (
         "config.yml",
         "final_model.zip",
         "vecnormalize.pkl",
+        "vecnormalize.npz",
         "monitor.csv",
         "learning_curve.png",
         "training.json",
@@ -55,6 +80,17 @@ def test_train_writes_the_run_folder(tmp_path: Path, algo: str) -> None:
     assert cfg["algo"] == algo and cfg["seed"] == 3 and cfg["env_kwargs"]["wind_speed"] == 10
     assert cfg["eval_env_kwargs"]["wind_speed"] == 10
     assert "train.py" in cfg["command"] and cfg["versions"]["torch"].startswith("2.13")
+    marker = read_marker(out)
+    assert marker is not None and marker["kind"] == "run"
+    assert not [p for p in out.rglob("*") if ".tmp" in p.name or ".partial" in p.name]
+    # --threads: torch's count, and numba's bounded by its pool (NUMBA_NUM_THREADS).
+    assert cfg["threads"] == threads and cfg["thread_counts"]["torch"] == threads
+    try:
+        import numba
+    except ImportError:
+        assert cfg["thread_counts"]["numba"] is None
+    else:
+        assert cfg["thread_counts"]["numba"] == min(threads, numba.config.NUMBA_NUM_THREADS)
 
 
 def test_saved_model_reloads_and_acts_the_same(tmp_path: Path) -> None:
@@ -64,7 +100,15 @@ def test_saved_model_reloads_and_acts_the_same(tmp_path: Path) -> None:
     out = tmp_path / "ppo"
     assert _train(out).returncode == 0
     a = SB3Controller(out / "final_model.zip", out / "vecnormalize.pkl")
-    b = SB3Controller(out / "final_model.zip", out / "vecnormalize.pkl")
+    b = SB3Controller(out / "final_model.zip", out / "vecnormalize.npz")
+    # The plain-array statistics are those of the pickle.
+    with open(out / "vecnormalize.pkl", "rb") as fh:
+        import pickle
+
+        vn = pickle.load(fh)
+    np.testing.assert_array_equal(b.obs_mean, vn.obs_rms.mean)
+    np.testing.assert_array_equal(b.obs_var, vn.obs_rms.var)
+    assert (b.clip_obs, b.epsilon) == (vn.clip_obs, vn.epsilon)
     env = MaglevBridgeEnv()
     obs, _ = env.reset(seed=1_000_000)
     for _ in range(20):
@@ -82,35 +126,251 @@ def test_refuses_to_overwrite_a_run_folder(tmp_path: Path) -> None:
     assert (out / "keep.txt").read_text() == "user data"
 
 
-def test_bad_arguments_exit_2(tmp_path: Path) -> None:
-    done = _train(tmp_path / "x", "--env-kwargs", "[1, 2]")
-    assert done.returncode == 2 and "JSON object" in done.stderr
-    done = _train(tmp_path / "y", "--env-kwargs", '{"wind_speed": 99}')
-    assert done.returncode == 2 and "wind_speed" in done.stderr
+def test_bad_arguments_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, err = _main(capsys, "--out", str(tmp_path / "x"), "--env-kwargs", "[1, 2]")
+    assert code == 2 and "JSON object" in err
+    code, err = _main(capsys, "--out", str(tmp_path / "y"), "--env-kwargs", '{"wind_speed": 99}')
+    assert code == 2 and "wind_speed" in err and err.count("\n") == 1, err
+    assert not any(tmp_path.iterdir())  # checked before anything was written
 
 
-def test_ctrl_c_saves_the_model_so_far(tmp_path: Path) -> None:
-    out = tmp_path / "interrupted"
-    cmd = [
-        sys.executable,
-        "train.py",
-        "--total-timesteps",
-        "10000000",
-        "--n-envs",
-        "2",
-        "--out",
-        str(out),
-        "--no-benchmark",
-        "--no-progress",
+def test_overwrite_checks_every_argument_before_touching_the_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = _fake_run(tmp_path / "run")
+    before = _snapshot(run)
+    bad_file = tmp_path / "bad.yml"
+    cases: list[tuple[list[str], str]] = [
+        (["--env-kwargs", '{"load": 5}'], "load"),
+        (["--env-kwargs", '{"wind_speeed": 5}'], "wind_speeed"),
+        (["--algo", "sac", "--env-kwargs", '{"history": 0}'], "history"),
+        (["--config", str(tmp_path / "missing.yml")], "does not exist"),
+        (["--config", str(bad_file)], "bad.yml"),
+        (["--threads", "0"], "--threads"),
+        (["--n-envs", "0"], "--n-envs"),
     ]
+    bad_file.write_text("MaglevBridge-v0: {n_envs: [\n")
+    for extra, needle in cases:
+        code, err = _main(capsys, "--out", str(run), "--overwrite", *extra)
+        assert code == 2 and needle in err and err.count("\n") == 1, (extra, err)
+        assert _snapshot(run) == before, extra
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.yml", "run"]
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("MaglevBridge-v0: {n_envs: [\n", "not valid YAML"),
+        ("MaglevBridge-v0: 5\n", "must be a mapping"),
+        ("- 1\n- 2\n", "must map environment ids"),
+        ("MaglevBridge-v0: {learning_rat: 0.001}\n", "learning_rat"),
+        ("MaglevBridge-v0: {n_eval_episodes: two}\n", "n_eval_episodes"),
+        ("MaglevBridge-v0: {normalize: {norm_obs: true, clip: 3}}\n", "clip"),
+        ("MaglevBridge-v0: {action_noise: {sigma: 0.1}}\n", "action_noise"),
+        ("MaglevBridge-v0: {env_kwargs: [1]}\n", "env_kwargs"),
+        ("MaglevBridge-v0: {eval_env_kwargs: {speed_kmh: 0}}\n", "speed_kmh"),
+        ("MaglevBridge-v0: {policy_kwargs: {net_arc: [8]}}\n", "net_arc"),
+        ("MaglevBridge-v0: {base: skyhok}\n", "skyhok"),
+    ],
+)
+def test_bad_hyperparameter_files_give_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str, needle: str
+) -> None:
+    config = tmp_path / "hp.yml"
+    config.write_text(text)
+    out = tmp_path / "run"
+    code, err = _main(capsys, "--config", str(config), "--out", str(out))
+    assert code == 2 and needle in err and err.count("\n") == 1, err
+    assert "Traceback" not in err
+    assert not out.exists()  # nothing blocks the rerun
+
+
+def test_overwrite_refuses_what_is_not_one_run_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    runs = tmp_path / "runs"
+    _fake_run(runs / "a")
+    _fake_run(runs / "b")
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "thesis.tex").write_text("years of work")
+    (tmp_path / "file.txt").write_text("a file")
+    before = _snapshot(tmp_path)
+    cases = [
+        (runs, "holds other output folders"),
+        (user, "no marker"),
+        (tmp_path / "file.txt", "is a file"),
+        (tmp_path / "file.txt" / "run", "not a folder"),
+        (ROOT, "current folder"),
+    ]
+    monkeypatch.chdir(ROOT)
+    for out, needle in cases:
+        code, err = _main(capsys, "--out", str(out), "--overwrite")
+        assert code == 2 and needle in err and err.count("\n") == 1, (out, err)
+    monkeypatch.chdir(runs / "a")
+    for out_text in (".", "..", str(tmp_path)):
+        code, err = _main(capsys, "--out", out_text, "--overwrite")
+        assert code == 2 and "current folder" in err, err
+    assert _snapshot(tmp_path) == before
+
+
+def test_overwrite_replaces_a_run_only_when_the_new_one_is_done(tmp_path: Path) -> None:
+    run = _fake_run(tmp_path / "run")
+    done = _train(run, "--overwrite")
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "replaces" in done.stderr  # trained beside it
+    assert not (run / "old_model.zip").exists() and (run / "final_model.zip").is_file()
+    assert (run / MARKER).is_file()
+    assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no temporary folder left
+
+
+def test_a_failing_run_leaves_the_previous_one(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from stable_baselines3 import PPO
+
+    def boom(self: object, *args: object, **kwargs: object) -> None:
+        raise RuntimeError("diverged")
+
+    monkeypatch.setattr(PPO, "learn", boom)
+    monkeypatch.setattr(training, "set_threads", lambda n: {})  # leave this process's threads
+    run = _fake_run(tmp_path / "run")
+    before = _snapshot(run)
+    with pytest.raises(RuntimeError, match="diverged"):
+        train_main([*SHORT, "--out", str(run), "--overwrite"])
+    assert _snapshot(run) == before
+    kept = [p for p in tmp_path.iterdir() if p.name != "run"]
+    assert len(kept) == 1 and kept[0].name.startswith(".run.partial-")
+    assert "unfinished run is kept" in capsys.readouterr().err
+
+
+@pytest.fixture
+def python_signals() -> Iterator[None]:
+    """SIGINT and SIGTERM as in a process started from a terminal, whatever pytest inherited."""
+    old = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def test_signals_stop_then_are_ignored_until_saved(python_signals: None) -> None:
+    with _Signals() as signals:
+        with pytest.raises(TrainingInterrupted) as info:  # setting up: stop at once
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1)
+        assert info.value.exit_code == 130
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    with _Signals() as signals:
+        signals.defer()  # training: recorded, never raised
+        for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGTERM):
+            os.kill(os.getpid(), sig)
+            time.sleep(0.01)
+        assert signals.received == signal.SIGTERM
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+    # A signal ignored when the process started stays ignored.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    with _Signals() as signals:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.01)
+        assert signals.received is None
+
+
+def _default_signals() -> None:
+    # In the child, before exec: SIGINT and SIGTERM at their defaults, whatever this process
+    # inherited (a shell's background job ignores SIGINT, and Python then installs no handler).
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+@dataclass
+class _Child:
+    proc: subprocess.Popen[str]
+    out: Path
+    lines: queue.Queue[str]
+
+    def stderr(self, wait: float) -> str:
+        seen = []
+        with contextlib.suppress(queue.Empty):
+            while True:
+                seen.append(self.lines.get(timeout=wait))
+        return "".join(seen)
+
+
+@pytest.fixture
+def training_child(tmp_path: Path) -> Iterator[_Child]:
+    """train.py for 10M steps in a new session; killed, with its group, whatever happens."""
+    out = tmp_path / "interrupted"
+    cmd = [sys.executable, "train.py", *SHORT, "--out", str(out)]
+    cmd[cmd.index("300")] = "10000000"
     proc = subprocess.Popen(
-        cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        cmd,
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=_default_signals,
+        start_new_session=True,
     )
+    lines: queue.Queue[str] = queue.Queue()
+    stream = proc.stderr
+    assert stream is not None
+    reader = threading.Thread(target=lambda: [lines.put(x) for x in stream], daemon=True)
+    reader.start()
+    try:
+        yield _Child(proc, out, lines)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+        reader.join(timeout=10)
+
+
+def _interrupt(child: _Child, sig: int, n: int) -> str:
+    """Wait until training has started, send ``sig`` ``n`` times 3 ms apart; its stderr."""
     deadline = time.monotonic() + 120
-    while not (out / "tb").exists() and time.monotonic() < deadline:
-        time.sleep(0.5)
-    time.sleep(3.0)  # inside model.learn
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 0, err[-2000:]
-    assert (out / "interrupted_model.zip").is_file() and (out / "vecnormalize.pkl").is_file()
+    seen = ""
+    while "\ntraining " not in "\n" + seen:
+        assert time.monotonic() < deadline and child.proc.poll() is None, seen[-2000:]
+        seen += child.stderr(wait=0.5)
+    time.sleep(1.0)  # inside model.learn
+    for _ in range(n):
+        child.proc.send_signal(sig)
+        time.sleep(0.003)
+    child.proc.wait(timeout=120)
+    return seen + child.stderr(wait=2)
+
+
+def _check_saved(out: Path) -> None:
+    from stable_baselines3 import PPO
+
+    from agents.controllers import ObsNormaliser
+
+    model = out / "interrupted_model.zip"
+    assert model.is_file() and model.stat().st_size > 0
+    PPO.load(model, device="cpu")
+    assert (out / "vecnormalize.pkl").stat().st_size > 0
+    ObsNormaliser.load(out / "vecnormalize.npz")
+    assert not [p for p in out.rglob("*") if ".tmp" in p.name]
+    summary = json.loads((out / "training.json").read_text())
+    assert summary["final_model"] == "interrupted_model"
+
+
+def test_ctrl_c_saves_the_model_so_far(training_child: _Child) -> None:
+    # Two Ctrl-C 3 ms apart: the second must not cut the save short.
+    err = _interrupt(training_child, signal.SIGINT, 2)
+    assert training_child.proc.returncode == 130, err[-2000:]
+    _check_saved(training_child.out)
+    summary = json.loads((training_child.out / "training.json").read_text())
+    assert summary["interrupted_by"] == "SIGINT" and "no benchmark" in err
+
+
+def test_sigterm_saves_the_model_so_far(training_child: _Child) -> None:
+    err = _interrupt(training_child, signal.SIGTERM, 1)
+    assert training_child.proc.returncode == 143, err[-2000:]
+    _check_saved(training_child.out)
+    summary = json.loads((training_child.out / "training.json").read_text())
+    assert summary["interrupted_by"] == "SIGTERM"

@@ -32,8 +32,12 @@ BASES = ("skyhook", "lqg")
 def make_base(name: str, config: TaskConfig) -> Controller:
     """The base controller ``name`` (one of BASES, tuned defaults) for ``config``.
 
-    With stacked observations (``history > 1``) the base reads the newest frame only.
+    With stacked observations (``history > 1``) the base reads the newest frame only; with
+    ``observation="estimate"`` it reads the sensor channels (the estimate comes after them).
     """
+    if config.observation == "estimate":
+        sensors = replace(config, observation="sensors", history=1)
+        return _Channels(make_base(name, sensors), _frame_size(sensors))
     frame_config = replace(config, history=1)
     base: Controller
     if name == "skyhook":
@@ -47,6 +51,27 @@ def make_base(name: str, config: TaskConfig) -> Controller:
     else:
         raise ValueError(f"base must be one of {BASES}, got {name!r}")
     return base if config.history == 1 else _NewestFrame(base, config.history)
+
+
+def _frame_size(config: TaskConfig) -> int:
+    from maglev_env.task import observation_groups
+
+    n_bridge = 0  # the sensors frame has no modal channels
+    return sum(g[1] for g in observation_groups(config, n_bridge, 0.01))
+
+
+class _Channels:
+    """A controller that reads the first ``size`` channels of a longer observation."""
+
+    def __init__(self, controller: Controller, size: int) -> None:
+        self.controller, self.size = controller, size
+        self.name = controller.name
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.controller.act(np.asarray(obs)[..., : self.size])
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        self.controller.reset(mask)
 
 
 class _NewestFrame:

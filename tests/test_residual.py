@@ -12,7 +12,7 @@ pytest.importorskip("stable_baselines3")
 
 from agents.benchmark import sb3_spec
 from agents.controllers import PassiveController
-from agents.residual import ResidualController, check_residual, combine, make_base
+from agents.residual import BASES, ResidualController, check_residual, combine, make_base
 from agents.sb3_vec_env import MaglevSB3VecEnv
 from agents.skyhook import SkyhookController
 from maglev_env.envs import MaglevBridgeVectorEnv
@@ -119,3 +119,20 @@ def test_base_reads_the_newest_frame_of_stacked_observations() -> None:
         obs, *_ = stacked.step(np.zeros((1, 6), dtype=np.float32))
         ref_obs, *_ = ref_env.step(sky.act(ref_obs))
         np.testing.assert_allclose(obs[:, -frame:], ref_obs, rtol=1e-5, atol=1e-6)
+
+
+def test_base_on_the_estimate_observation_reads_the_sensor_channels() -> None:
+    from maglev_env.envs import MaglevBridgeEnv
+
+    est = MaglevBridgeEnv(observation="estimate", wind_speed=10.0)
+    sens = MaglevBridgeEnv(wind_speed=10.0)
+    for name in BASES:
+        a_est = make_base(name, est.task.config)
+        a_sens = make_base(name, sens.task.config)
+        o_est, _ = est.reset(seed=4)
+        o_sens, _ = sens.reset(seed=4)
+        for _ in range(20):
+            act = a_sens.act(o_sens)
+            np.testing.assert_array_equal(a_est.act(o_est), act)
+            o_est, *_ = est.step(act)
+            o_sens, *_ = sens.step(act)

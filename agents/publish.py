@@ -3,11 +3,15 @@
     python -m agents.publish runs/NAME agents/pretrained/NAME [--episodes 8] [--overwrite]
 
 Kept: ``config.yml`` (command, seed, hyperparameters, versions), the selected model
-(``best_model.zip``, else ``final_model.zip``), ``vecnormalize.pkl``, ``evaluations.npz``,
-``monitor.csv``, ``training.json`` and ``learning_curve.png``; left out: checkpoints and
-tensorboard logs. Then the benchmark (agents.benchmark, held-out seeds from 1,000,000) of the
-published policy against passive, skyhook and LQR on the default scenarios goes to
-``DEST/benchmark`` (its results.md records the command).
+(``best_model.zip``, else ``final_model.zip``), ``vecnormalize.npz`` and ``vecnormalize.pkl``,
+``evaluations.npz``, ``monitor.csv``, ``training.json`` and ``learning_curve.png``; left out:
+checkpoints and tensorboard logs. Then the benchmark (agents.benchmark, held-out seeds from
+1,000,000) of the published policy against passive, skyhook and LQR on the default scenarios
+goes to ``DEST/benchmark`` (its results.md records the command).
+
+DEST is marked as a published folder (maglev_env.fileio). It must not be RUN, lie inside RUN or
+contain it; ``--overwrite`` replaces only a published folder (marked, or holding only the files
+listed above), and only once the new copy is complete.
 """
 
 from __future__ import annotations
@@ -18,10 +22,20 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from maglev_env.fileio import (
+    OutputFolderError,
+    check_output_folder,
+    make_temp_folder,
+    replace_folder,
+)
+
 from .benchmark import DEFAULT_SCENARIOS, DEFAULT_SEED, MODEL_FILES
 
+REPO_ROOT = Path(__file__).resolve().parents[1]
+PUBLISHED_KIND = "published"  # the kind of marker of a published folder
 KEEP = (
     "config.yml",
+    "vecnormalize.npz",
     "vecnormalize.pkl",
     "evaluations.npz",
     "monitor.csv",
@@ -30,22 +44,50 @@ KEEP = (
 )
 
 
+# What a published folder holds: a folder with only these may be replaced without a marker.
+LAYOUT = (*KEEP, *MODEL_FILES, "benchmark")
+
+
+def check_apart(run: Path, dest: Path) -> None:
+    """Refuse a DEST that is RUN, lies inside it or contains it (replacing it deletes RUN)."""
+    r, d = run.resolve(), dest.resolve()
+    if d == r:
+        raise OutputFolderError(f"DEST {dest} is the run folder {run} itself; name a new folder")
+    if r in d.parents:
+        raise OutputFolderError(f"DEST {dest} is inside the run folder {run}; name a new folder")
+    if d in r.parents:
+        raise OutputFolderError(
+            f"the run folder {run} is inside DEST {dest}: replacing DEST would delete it"
+        )
+
+
 def publish(run: Path, dest: Path, overwrite: bool = False) -> Path:
-    """Copy the files of ``run`` listed in the module docstring to ``dest``; returns the model."""
+    """Copy the files of ``run`` listed in the module docstring to ``dest``; returns the model.
+
+    Raises FileNotFoundError (not a run folder), FileExistsError (a non-empty ``dest`` without
+    ``overwrite``) or OutputFolderError (see the module docstring) before writing anything.
+    """
+    run, dest = Path(run), Path(dest)
     if not (run / "config.yml").is_file():
         raise FileNotFoundError(f"{run} is not a train.py run folder (no config.yml)")
     model = next((run / f for f in MODEL_FILES[:2] if (run / f).is_file()), None)
     if model is None:
         raise FileNotFoundError(f"{run} holds neither {MODEL_FILES[0]} nor {MODEL_FILES[1]}")
-    if dest.exists() and any(dest.iterdir()):
-        if not overwrite:
-            raise FileExistsError(f"{dest} exists and is not empty; pass --overwrite to replace it")
-        shutil.rmtree(dest)
-    dest.mkdir(parents=True, exist_ok=True)
-    shutil.copy2(model, dest / model.name)
-    for name in KEEP:
-        if (run / name).is_file():
-            shutil.copy2(run / name, dest / name)
+    check_apart(run, dest)
+    check_output_folder(
+        dest, PUBLISHED_KIND, overwrite, "DEST", protected=(REPO_ROOT,), known_layout=LAYOUT
+    )
+    # Copied beside DEST and swapped in: an interrupted copy leaves the old DEST.
+    tmp = make_temp_folder(dest, PUBLISHED_KIND, tool="agents.publish", source=str(run))
+    try:
+        shutil.copy2(model, tmp / model.name)
+        for name in KEEP:
+            if (run / name).is_file():
+                shutil.copy2(run / name, tmp / name)
+        replace_folder(tmp, dest)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
     return dest / model.name
 
 
@@ -62,7 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         p.error("--episodes must be >= 1")
     try:
         publish(args.run, args.dest, args.overwrite)
-    except (FileNotFoundError, FileExistsError) as exc:
+    except (OSError, ValueError) as exc:
         print(f"agents.publish: error: {exc}", file=sys.stderr)
         return 2
     import yaml

@@ -205,8 +205,8 @@ def check_output_folder(
     Raises FileExistsError (a non-empty folder without ``overwrite``), or OutputFolderError: a
     path that is a file or a symbolic link; the current folder, one of its parents, the home
     folder, a project root or a path in ``protected``; a folder without the marker of ``kind``
-    (unless every entry's name is in ``known_layout``, folders written before the marker
-    existed); a folder that holds other marked folders.
+    (unless it has no marker at all and every entry's name is in ``known_layout``: folders
+    written before the marker existed); a folder that holds other marked folders.
     """
     path = Path(path)
     if path.is_symlink():
@@ -229,9 +229,8 @@ def check_output_folder(
             "one output folder, not a folder of them"
         )
     marker = read_marker(path)
-    if (marker is None or marker["kind"] != kind) and not (
-        known_layout is not None and _known_layout(path, known_layout)
-    ):
+    legacy = marker is None and known_layout is not None and _known_layout(path, known_layout)
+    if not legacy and (marker is None or marker["kind"] != kind):
         found = "no marker" if marker is None else f"a {marker['kind']!r} marker"
         raise OutputFolderError(
             f"{option} {path} is not a {kind} folder written by this tool ({found} file "

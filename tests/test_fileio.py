@@ -126,6 +126,9 @@ def test_output_folder_checks(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -
     assert check_output_folder(new, "run", True, known_layout=["data.txt"]) is True
     with pytest.raises(OutputFolderError):
         check_output_folder(new, "run", True, known_layout=["other.txt"])
+    write_marker(new, "published")  # another tool's folder, whatever its entries
+    with pytest.raises(OutputFolderError, match="'published' marker"):
+        check_output_folder(new, "run", True, known_layout=["data.txt"])
 
     # A folder of run folders, even marked itself.
     parent = tmp_path / "runs"

@@ -13,6 +13,7 @@ pytest.importorskip("stable_baselines3")
 
 from agents.publish import main
 from agents.sb3_vec_env import MaglevSB3VecEnv
+from maglev_env.fileio import read_marker, write_marker
 
 
 def _run_folder(path: Path) -> Path:
@@ -38,13 +39,57 @@ def test_publish_copies_the_policy_and_benchmarks_it(tmp_path: Path) -> None:
     assert not (dest / "checkpoints").exists()
     rows = json.loads((dest / "benchmark" / "results.json").read_text())["rows"]
     assert {r["controller"] for r in rows} == {"passive", "skyhook", "lqr", "ppo"}
+    marker = read_marker(dest)
+    assert marker is not None and marker["kind"] == "published"
     # The destination is never replaced without --overwrite.
     assert main(args) == 2
     assert main([*args, "--overwrite"]) == 0
+    assert [p.name for p in dest.parent.iterdir()] == ["ppo_test"]  # no temporary folder left
 
 
 def test_publish_refuses_a_folder_without_a_run(tmp_path: Path) -> None:
     assert main([str(tmp_path), str(tmp_path / "out")]) == 2
+
+
+QUICK = ["--episodes", "1", "--scenarios", "ground:200:0"]  # should a refusal fail to refuse
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+
+
+def test_publish_never_deletes_the_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "runs").mkdir()
+    run = _run_folder(tmp_path / "runs" / "run")
+    before = _snapshot(tmp_path)
+    for dest, needle in [
+        (run, "itself"),
+        (run / "pretrained", "inside the run folder"),
+        (tmp_path / "runs", "inside DEST"),
+        (tmp_path, "inside DEST"),
+    ]:
+        assert main([str(run), str(dest), "--overwrite", *QUICK]) == 2, dest
+        err = capsys.readouterr().err
+        assert needle in err and err.count("\n") == 1, err
+    assert _snapshot(tmp_path) == before
+
+
+def test_publish_overwrite_replaces_only_a_published_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = _run_folder(tmp_path / "run")
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "notes.txt").write_text("mine")
+    other_run = tmp_path / "other_run"
+    other_run.mkdir()
+    write_marker(other_run, "run")
+    (other_run / "config.yml").write_text("algo: ppo\n")
+    before = _snapshot(tmp_path)
+    for dest in (user, other_run):
+        assert main([str(run), str(dest), "--overwrite", *QUICK]) == 2
+        assert "--overwrite replaces only" in capsys.readouterr().err
+    assert _snapshot(tmp_path) == before
 
 
 PRETRAINED = Path(__file__).resolve().parents[1] / "agents" / "pretrained"

@@ -22,6 +22,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from .bridge import BridgeFileError, ModalBridge, paper_bridge
+from .fileio import check_writable
 from .params import UTM01
 from .reproduce import ReproductionGrid, check_output_dir, load_limit_curve, reproduce
 from .simulate import CASES, MAX_SPEED_KMH, Crossing, Scenario, SimulationConfig, save_result
@@ -215,10 +216,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             if args.save.suffix == ".npz"
             else args.save.with_name(args.save.name + ".npz")
         )
+        if target.is_dir():
+            raise UsageError(f"--save: {target} is a folder")
         if target.exists() and not args.overwrite:
             raise UsageError(f"--save: {target} exists; pass --overwrite to replace it")
         if not target.parent.exists():
             raise UsageError(f"--save: folder {target.parent} does not exist")
+        try:  # now, not after the whole crossing
+            check_writable(target.parent)
+        except OSError as exc:
+            raise UsageError(f"--save: {exc}") from None
     bridge = _bridge(args.bridge_file) if args.bridge_file is not None else None
     if args.dt is not None:
         try:
@@ -241,7 +248,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     summary = result.summary()
     summary["wall_time_s"] = wall
     if args.save is not None:
-        summary["saved"] = str(save_result(result, args.save, overwrite=args.overwrite))
+        try:
+            summary["saved"] = str(save_result(result, args.save, overwrite=args.overwrite))
+        except OSError as exc:  # e.g. the file appeared or the disk filled up meanwhile
+            raise UsageError(f"--save: {exc}") from None
     if args.json:
         print(json.dumps(summary, indent=2))
     else:

@@ -27,6 +27,7 @@ import numpy as np
 from .bridge import ModalBridge
 from .coupled import CoupledState
 from .engine import MAX_SPEED_KMH, CrossingEngine, check_time_step, max_time_step
+from .fileio import atomic_path
 from .metrics import ride_summary
 from .params import DeckParams, PaperBridgeParams, VehicleAeroParams, VehicleParams
 from .roughness import RoughnessParams
@@ -406,11 +407,16 @@ def simulate(
 
 
 def save_result(result: CrossingResult, path: str | Path, overwrite: bool = False) -> Path:
-    """Write the time histories to ``path`` (.npz); refuses to replace a file unless asked."""
+    """Write the time histories to ``path`` (.npz); refuses to replace a file unless asked.
+
+    Written to a temporary file beside ``path`` and renamed over it once complete: an
+    interrupted save leaves the previous file as it was.
+    """
     path = Path(path)
     if path.suffix != ".npz":
         path = path.with_name(path.name + ".npz")
     if path.exists() and not overwrite:
         raise FileExistsError(f"{path} exists; pass overwrite=True (--overwrite) to replace it")
-    np.savez_compressed(path, **result.arrays())
+    with atomic_path(path) as tmp:
+        np.savez_compressed(tmp, **result.arrays())
     return path

@@ -3,14 +3,22 @@
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import signal
 import subprocess
 import sys
+import time
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
 from maglev_env.cli import main
+from maglev_env.fileio import check_writable
+from maglev_env.simulate import Crossing
 
 SUMMARY_KEYS = {
     "cabin_vertical_acc_rms",
@@ -128,6 +136,90 @@ def test_simulate_save_writes_arrays_and_refuses_overwrite(
     code, _, err = _run(capsys, "simulate", "--save", str(target))
     assert code == 2 and "exists" in err and "--overwrite" in err
     assert target.read_bytes() == before
+
+
+@pytest.fixture
+def readonly_dir(tmp_path: Path) -> Iterator[Path]:
+    """A folder in which no file can be created, also for root (immutable attribute)."""
+    folder = tmp_path / "readonly"
+    folder.mkdir()
+    folder.chmod(0o555)
+    immutable = False
+    try:
+        try:
+            check_writable(folder)
+        except PermissionError:
+            pass
+        else:  # root ignores the mode bits
+            chattr = shutil.which("chattr")
+            if chattr is None or subprocess.run([chattr, "+i", str(folder)]).returncode != 0:
+                pytest.skip("cannot make a folder read-only here")
+            immutable = True
+        yield folder
+    finally:
+        if immutable:
+            subprocess.run([str(shutil.which("chattr")), "-i", str(folder)], check=True)
+        folder.chmod(0o755)
+
+
+def _no_crossing(monkeypatch: pytest.MonkeyPatch) -> None:
+    def run(self: Crossing) -> None:
+        raise AssertionError("the crossing ran before the destination was checked")
+
+    monkeypatch.setattr(Crossing, "run", run)
+
+
+def test_simulate_save_checks_the_destination_before_simulating(
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    tmp_path: Path,
+    readonly_dir: Path,
+) -> None:
+    _no_crossing(monkeypatch)
+    code, _, err = _run(capsys, "simulate", "--save", str(readonly_dir / "run.npz"))
+    assert code == 2 and "--save" in err and "not writable" in err and err.count("\n") == 1
+    (tmp_path / "dir.npz").mkdir()
+    code, _, err = _run(capsys, "simulate", "--save", str(tmp_path / "dir.npz"), "--overwrite")
+    assert code == 2 and "is a folder" in err
+
+
+@pytest.fixture
+def python_sigint() -> Iterator[None]:
+    """SIGINT raises KeyboardInterrupt, as in a terminal, whatever pytest inherited."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def test_simulate_save_interrupted_keeps_the_old_file(
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    tmp_path: Path,
+    python_sigint: None,
+) -> None:
+    target = tmp_path / "old.npz"
+    np.savez(target, t=np.arange(5.0))
+    before = target.read_bytes()
+    real_savez = np.savez_compressed
+
+    def half_then_ctrl_c(file: Any, **arrays: Any) -> None:
+        real_savez(file, **arrays)
+        with open(file, "r+b") as fh:  # as if cut off halfway
+            fh.truncate(os.path.getsize(file) // 2)
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(5)  # the KeyboardInterrupt comes first
+
+    monkeypatch.setattr(np, "savez_compressed", half_then_ctrl_c)
+    argv = ["simulate", "--case", "ground", "--speed-kmh", "200", "--save", str(target)]
+    with pytest.raises(KeyboardInterrupt):
+        main([*argv, "--overwrite"])
+    assert target.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["old.npz"]
+    monkeypatch.setattr(np, "savez_compressed", real_savez)
+    code, _, _ = _run(capsys, *argv, "--overwrite")
+    assert code == 0 and np.load(target)["t"].size > 5
 
 
 @pytest.mark.parametrize(

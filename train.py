@@ -1,7 +1,7 @@
 """Train an SB3 agent on a maglev environment and benchmark it against the passive suspension.
 
-    python train.py                      # PPO on MaglevBridge-v0 (about 12 min on 2 cores)
-    python train.py --algo sac --env-id MaglevGround-v0 --total-timesteps 200000 --seed 1
+    python train.py                      # PPO on MaglevBridge-v1 (about 12 min on 2 cores)
+    python train.py --algo sac --env-id MaglevGround-v1 --total-timesteps 200000 --seed 1
     python train.py --env-kwargs '{"wind_speed": [0, 30]}' --out runs/windy
 
 The logic is in agents/training.py; hyperparameters in agents/hyperparams/ALGO.yml.
@@ -23,7 +23,7 @@ from agents.training import ALGOS, ENV_IDS, TrainArgs, TrainingInterrupted, trai
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--algo", choices=ALGOS, default="ppo", help="algorithm (default ppo)")
-    p.add_argument("--env-id", choices=ENV_IDS, default="MaglevBridge-v0")
+    p.add_argument("--env-id", choices=ENV_IDS, default="MaglevBridge-v1")
     p.add_argument(
         "--env-kwargs",
         default="{}",

@@ -50,6 +50,7 @@ import numpy as np
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
+from maglev_env.envs import ENV_IDS, env_defaults
 from maglev_env.envs.maglev_bridge import _config
 from maglev_env.fileio import (
     OutputFolderError,
@@ -67,7 +68,6 @@ from .residual import check_residual
 from .sb3_vec_env import MaglevSB3VecEnv
 
 ALGOS = ("ppo", "sac", "td3")
-ENV_IDS = ("MaglevBridge-v0", "MaglevGround-v0")
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 REPO_ROOT = HYPERPARAMS_DIR.parents[1]
 EVAL_SEED_OFFSET = 10_000
@@ -96,7 +96,7 @@ class TrainArgs:
     """Arguments of train.py (see ``python train.py --help``)."""
 
     algo: str = "ppo"
-    env_id: str = "MaglevBridge-v0"
+    env_id: str = "MaglevBridge-v1"
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     total_timesteps: int | None = None
     n_envs: int | None = None
@@ -252,7 +252,7 @@ def _check_env_kwargs(kwargs: dict[str, Any], env_id: str, name: str) -> None:
     if clash:
         raise ValueError(f"{name}: {clash} cannot be set as environment arguments")
     try:
-        _config(_ranges(kwargs), env_id == "MaglevBridge-v0")
+        _config(_ranges(kwargs), env_defaults(env_id)[0])
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name}: {_one_line(str(exc))}") from None
 
@@ -273,15 +273,14 @@ def make_vec_env(
     """
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    if env_id not in ENV_IDS:
-        raise ValueError(f"env_id must be one of {ENV_IDS}, got {env_id!r}")
+    on_bridge, registered = env_defaults(env_id)
     venv = MaglevSB3VecEnv(
         num_envs=n_envs,
-        on_bridge=env_id == "MaglevBridge-v0",
+        on_bridge=on_bridge,
         base=base,
         residual_scale=residual_scale,
         reseed=None if training else seed,
-        **_ranges(env_kwargs),
+        **_ranges({**registered, **env_kwargs}),
     )
     venv.seed(seed)
     venv = VecMonitor(venv)
@@ -314,7 +313,14 @@ def resolve(args: TrainArgs) -> dict[str, Any]:
     source = f"{hp_path} ({args.env_id})"
     run = {k: hp.pop(k) for k in RUN_KEYS if k in hp}
     check_hyperparams(args.algo, hp, source)
-    env_kwargs = {**_mapping(run.get("env_kwargs"), "env_kwargs", source), **args.env_kwargs}
+    # The arguments the id's registration passes (v0: its reward weights), then the file's,
+    # then the command line's: config.yml records what the environment was made with.
+    registered = env_defaults(args.env_id)[1]
+    env_kwargs = {
+        **registered,
+        **_mapping(run.get("env_kwargs"), "env_kwargs", source),
+        **args.env_kwargs,
+    }
     eval_kwargs = {**env_kwargs, **_mapping(run.get("eval_env_kwargs"), "eval_env_kwargs", source)}
     for key in ("speed_kmh", "wind_speed", "load"):
         if key in args.env_kwargs:  # a scenario the user fixed applies to evaluation too

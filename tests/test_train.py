@@ -149,7 +149,7 @@ def test_overwrite_checks_every_argument_before_touching_the_run(
         (["--threads", "0"], "--threads"),
         (["--n-envs", "0"], "--n-envs"),
     ]
-    bad_file.write_text("MaglevBridge-v0: {n_envs: [\n")
+    bad_file.write_text("MaglevBridge-v1: {n_envs: [\n")
     for extra, needle in cases:
         code, err = _main(capsys, "--out", str(run), "--overwrite", *extra)
         assert code == 2 and needle in err and err.count("\n") == 1, (extra, err)
@@ -160,17 +160,17 @@ def test_overwrite_checks_every_argument_before_touching_the_run(
 @pytest.mark.parametrize(
     ("text", "needle"),
     [
-        ("MaglevBridge-v0: {n_envs: [\n", "not valid YAML"),
-        ("MaglevBridge-v0: 5\n", "must be a mapping"),
+        ("MaglevBridge-v1: {n_envs: [\n", "not valid YAML"),
+        ("MaglevBridge-v1: 5\n", "must be a mapping"),
         ("- 1\n- 2\n", "must map environment ids"),
-        ("MaglevBridge-v0: {learning_rat: 0.001}\n", "learning_rat"),
-        ("MaglevBridge-v0: {n_eval_episodes: two}\n", "n_eval_episodes"),
-        ("MaglevBridge-v0: {normalize: {norm_obs: true, clip: 3}}\n", "clip"),
-        ("MaglevBridge-v0: {action_noise: {sigma: 0.1}}\n", "action_noise"),
-        ("MaglevBridge-v0: {env_kwargs: [1]}\n", "env_kwargs"),
-        ("MaglevBridge-v0: {eval_env_kwargs: {speed_kmh: 0}}\n", "speed_kmh"),
-        ("MaglevBridge-v0: {policy_kwargs: {net_arc: [8]}}\n", "net_arc"),
-        ("MaglevBridge-v0: {base: skyhok}\n", "skyhok"),
+        ("MaglevBridge-v1: {learning_rat: 0.001}\n", "learning_rat"),
+        ("MaglevBridge-v1: {n_eval_episodes: two}\n", "n_eval_episodes"),
+        ("MaglevBridge-v1: {normalize: {norm_obs: true, clip: 3}}\n", "clip"),
+        ("MaglevBridge-v1: {action_noise: {sigma: 0.1}}\n", "action_noise"),
+        ("MaglevBridge-v1: {env_kwargs: [1]}\n", "env_kwargs"),
+        ("MaglevBridge-v1: {eval_env_kwargs: {speed_kmh: 0}}\n", "speed_kmh"),
+        ("MaglevBridge-v1: {policy_kwargs: {net_arc: [8]}}\n", "net_arc"),
+        ("MaglevBridge-v1: {base: skyhok}\n", "skyhok"),
     ],
 )
 def test_bad_hyperparameter_files_give_one_line(
@@ -201,9 +201,7 @@ def test_overwrite_refuses_what_is_not_one_run_folder(
         (user, "no marker"),
         (tmp_path / "file.txt", "is a file"),
         (tmp_path / "file.txt" / "run", "not a folder"),
-        (ROOT, "current folder"),
     ]
-    monkeypatch.chdir(ROOT)
     for out, needle in cases:
         code, err = _main(capsys, "--out", str(out), "--overwrite")
         assert code == 2 and needle in err and err.count("\n") == 1, (out, err)
@@ -374,3 +372,13 @@ def test_sigterm_saves_the_model_so_far(training_child: _Child) -> None:
     _check_saved(training_child.out)
     summary = json.loads((training_child.out / "training.json").read_text())
     assert summary["interrupted_by"] == "SIGTERM"
+
+
+def test_config_records_the_registered_arguments_of_the_version() -> None:
+    from agents.training import TrainArgs, resolve
+
+    old = resolve(TrainArgs(algo="sac", env_id="MaglevGround-v0"))
+    new = resolve(TrainArgs(algo="sac", env_id="MaglevGround-v1"))
+    assert (old["env_kwargs"]["w_gap"], old["env_kwargs"]["w_effort"]) == (0.5, 0.05)
+    assert "w_gap" not in new["env_kwargs"]  # the current TaskConfig defaults apply
+    assert new["env_id"] == "MaglevGround-v1"

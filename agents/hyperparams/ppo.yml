@@ -31,3 +31,11 @@ MaglevGround-v0:
   <<: *maglev
   env_kwargs: {speed_kmh: [60.0, 140.0], wind_speed: [0.0, 25.0], w_gap: 0.1, w_effort: 0.005}
   eval_env_kwargs: {speed_kmh: 100.0, wind_speed: 0.0}
+# The current environments: the same run with their own reward (w_gap 0.01, w_effort 0.001).
+MaglevBridge-v1:
+  <<: *maglev
+  env_kwargs: {speed_kmh: [80.0, 120.0], wind_speed: [10.0, 25.0]}
+MaglevGround-v1:
+  <<: *maglev
+  env_kwargs: {speed_kmh: [60.0, 140.0], wind_speed: [0.0, 25.0]}
+  eval_env_kwargs: {speed_kmh: 100.0, wind_speed: 0.0}

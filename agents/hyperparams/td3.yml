@@ -22,3 +22,8 @@ MaglevGround-v0:
   <<: *maglev
   env_kwargs: {speed_kmh: [60.0, 140.0], wind_speed: [0.0, 25.0]}
   eval_env_kwargs: {speed_kmh: 100.0, wind_speed: 0.0}
+MaglevBridge-v1: *maglev
+MaglevGround-v1:
+  <<: *maglev
+  env_kwargs: {speed_kmh: [60.0, 140.0], wind_speed: [0.0, 25.0]}
+  eval_env_kwargs: {speed_kmh: 100.0, wind_speed: 0.0}

@@ -1,23 +1,45 @@
-"""Compiled physics steps (numba) for :class:`~maglev_env.engine.CrossingEngine`.
+"""Compiled physics steps (numba) for :class:`~maglev_env.engine.CrossingEngine` and
+:class:`~maglev_env.task.SuspensionTask`.
 
 The same arithmetic as the numpy path (``CrossingEngine.inputs``, ``CrossingEngine.force`` and
 ``CoupledSystem.step``: Eq. 10 by Newmark average acceleration with the Schur / Woodbury solve),
 written as loops over members and substeps so that a whole control step of a batch is one call
 without Python overhead per operation. numba is optional (the ``fast`` extra); without it the
 engine uses the numpy path, which the tests compare this one against.
+
+Arguments: every entry point takes a few counts, then ``*pk``, the packed arguments of one of
+the layouts declared below (PHYSICS, RECORDED, TASK). ``Layout.pack`` builds them on the Python
+side by name, and inside the kernels ``unpack(pk, "name")`` reads one by name: its place, offset,
+shape and dtype come from the same declaration, and a name, number of dimensions or dtype that
+does not match it fails to compile. numba's dispatch costs some 50-70 ns per argument (type
+check and unboxing), so what stays fixed between calls travels in flat buffers:
+
+- slot 0, ``ints`` (int64): the offsets table (a row per buffer field: start, then its shape),
+  then the integer constants;
+- slot 1, ``consts`` (float64): the constants, packed once;
+- slot 2, ``scratch`` (float64): the kernel's own inputs and outputs between its stages;
+- slot 3, ``members`` (float64): the per-member constants of the CoupledSystem, its
+  ``member_buffer``, located by the views it hands out (``system.kp`` ...);
+- then one argument per array that changes between calls (fields, state, outputs).
 """
 
 from __future__ import annotations
 
 import math
+import operator
 import os
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 try:  # pragma: no cover - depends on the installation
     if os.environ.get("MAGLEV_ENV_NO_NUMBA"):
         raise ImportError("disabled by MAGLEV_ENV_NO_NUMBA")
-    from numba import get_num_threads, njit, prange
+    from numba import from_dtype, get_num_threads, njit, prange, types
+    from numba.core.errors import TypingError
+    from numba.extending import overload
 
     AVAILABLE = True
 except ImportError:  # pragma: no cover
@@ -44,10 +66,424 @@ PARALLEL_MIN_BATCH = 64
 def chunks_for(batch: int) -> int:
     """How many chunks a batch is stepped in: 1 (serial) below PARALLEL_MIN_BATCH members or
     with one thread, else four per thread (for balance), at most one per member."""
+    if batch < PARALLEL_MIN_BATCH:  # first: get_num_threads costs some 0.6 us a call
+        return 1
     threads = get_num_threads()
-    if batch < PARALLEL_MIN_BATCH or threads < 2:
+    if threads < 2:
         return 1
     return min(batch, 4 * threads)
+
+
+# -- the layout of the kernels' arguments ---------------------------------------------------------
+
+INTS, CONSTS, SCRATCH, MEMBERS, ARG, OUT = "ints", "consts", "scratch", "members", "arg", "out"
+BUFFER_SLOTS = {INTS: 0, CONSTS: 1, SCRATCH: 2, MEMBERS: 3}
+MAX_NDIM = 4
+ROW = 1 + MAX_NDIM  # a row of the offsets table: start, then the shape padded with zeros
+F8, I8, B1 = np.float64, np.int64, np.bool_
+
+
+@dataclass(frozen=True)
+class Field:
+    """One argument of the kernels.
+
+    ``group``: INTS / CONSTS (packed once from the values given to :meth:`Layout.pack`),
+    SCRATCH (the kernel's own, in the scratch buffer), MEMBERS (a view into the CoupledSystem's
+    ``member_buffer``, found at ``source``), ARG (its own argument, read from ``source`` on the
+    owner at each call) or OUT (its own argument, made fresh for each call). ``shape``: numbers
+    and named dimensions, bound when packing: b members, n bridge modes, nv vehicle DOFs,
+    nd = n + nv, nc magnets, npr = 2 nc primary elements; the others as the fields say.
+    """
+
+    name: str
+    group: str
+    shape: tuple[int | str, ...] = ()
+    dtype: type = F8
+    source: str = ""
+
+
+# name -> (slot in pk, row of the offsets table or -1, number of dimensions, dtype), over all
+# layouts (a name means one thing everywhere); and the names each layout's length allows.
+_REGISTRY: dict[str, tuple[int, int, int, type]] = {}
+_NAMES_BY_LENGTH: dict[int, frozenset[str]] = {}
+
+
+class Layout:
+    """The arguments of a family of kernels, in order: the four buffers, then the ARG fields,
+    then the OUT fields. :meth:`extend` appends fields, so the kernels written for a layout
+    read the same slots and rows in its extensions (``pk[:len(base)]`` is the base's ``pk``)."""
+
+    def __init__(
+        self, name: str, fields: tuple[Field, ...], members_source: str = "system.member_buffer"
+    ) -> None:
+        if not all(part.isidentifier() for part in members_source.split(".")):
+            raise ValueError(f"{name}: {members_source!r} is not an attribute path")
+        self.name = name
+        self.fields = fields
+        self.members_source = members_source
+        self.buffered = tuple(f for f in fields if f.group in BUFFER_SLOTS)
+        self.args = tuple(f for f in fields if f.group == ARG)
+        self.outs = tuple(f for f in fields if f.group == OUT)
+        self.sources = tuple(f.source for f in self.args)
+        groups = [f.group for f in fields if f.group in (ARG, OUT)]
+        if groups != sorted(groups):  # ARG before OUT: packing appends the outputs
+            raise ValueError(f"{name}: OUT fields must follow the ARG fields")
+        slots = {f.name: len(BUFFER_SLOTS) + i for i, f in enumerate(self.args + self.outs)}
+        for row, f in enumerate(self.buffered):
+            self._register(f, BUFFER_SLOTS[f.group], row)
+        for f in self.args + self.outs:
+            self._register(f, slots[f.name], -1)
+        self.length = len(BUFFER_SLOTS) + len(slots)
+        if self.length in _NAMES_BY_LENGTH:
+            raise ValueError(f"{name}: another layout has {self.length} arguments")
+        _NAMES_BY_LENGTH[self.length] = frozenset(f.name for f in fields)
+
+    @staticmethod
+    def _register(f: Field, slot: int, row: int) -> None:
+        if f.group in (ARG, MEMBERS) and not f.source:
+            raise ValueError(f"{f.name}: {f.group} fields need a source")
+        if f.source and not all(part.isidentifier() for part in f.source.split(".")):
+            raise ValueError(f"{f.name}: source {f.source!r} is not an attribute path")
+        if len(f.shape) > MAX_NDIM:
+            raise ValueError(f"{f.name}: at most {MAX_NDIM} dimensions")
+        entry = (slot, row, len(f.shape), f.dtype)
+        if _REGISTRY.setdefault(f.name, entry) != entry:
+            raise ValueError(f"{f.name} is declared twice, in different places")
+
+    def extend(self, name: str, fields: tuple[Field, ...], owner: str = "") -> Layout:
+        """This layout plus ``fields``; the sources of its fields are read at ``owner``
+        (an attribute path, for example ``"engine."``) on the new layout's owner."""
+        base = tuple(
+            Field(f.name, f.group, f.shape, f.dtype, owner + f.source if f.source else "")
+            for f in self.fields
+        )
+        order = (*base, *fields)
+        # Buffer fields first in the order of their rows, then ARG, then OUT fields.
+        ranked = sorted(
+            enumerate(order), key=lambda item: (item[1].group in (ARG, OUT), item[1].group == OUT)
+        )
+        return Layout(name, tuple(f for _, f in ranked), owner + self.members_source)
+
+    def pack(
+        self, owner: object, values: Mapping[str, Any], dims: Mapping[str, int] | None = None
+    ) -> Packed:
+        """Pack the INTS and CONSTS ``values`` (by name), locate the MEMBERS fields on
+        ``owner`` and check every field's shape against the dimensions they bind."""
+        bound: dict[str, int] = dict(dims or {})
+        unknown = set(values) - {f.name for f in self.fields if f.group in (INTS, CONSTS)}
+        missing = {f.name for f in self.fields if f.group in (INTS, CONSTS)} - set(values)
+        if unknown or missing:
+            raise ValueError(f"{self.name}: unknown {sorted(unknown)}, missing {sorted(missing)}")
+        members, *live = operator.attrgetter(self.members_source, *self.sources)(owner)
+        if members.dtype != F8 or not members.flags.c_contiguous or members.ndim != 1:
+            raise ValueError(f"{self.members_source} must be a contiguous float64 vector")
+        parts: dict[str, list[np.ndarray]] = {INTS: [], CONSTS: []}
+        sizes = {INTS: len(self.buffered) * ROW, CONSTS: 0, SCRATCH: 0}
+        table = np.zeros((len(self.buffered), ROW), dtype=I8)
+        for row, f in enumerate(self.buffered):
+            if f.group == SCRATCH:
+                continue
+            if f.group == MEMBERS:
+                value = operator.attrgetter(f.source)(owner)
+                start = _offset_in(value, members, f)
+            else:
+                value = np.asarray(values[f.name], dtype=f.dtype)
+                start = sizes[f.group]
+                sizes[f.group] += value.size
+                parts[f.group].append(value.ravel())
+            table[row, 0] = start
+            table[row, 1 : 1 + value.ndim] = _bind(f, np.shape(value), bound)
+        for f, value in zip(self.args, live, strict=True):
+            _check_arg(f, value, bound)
+        for row, f in enumerate(self.buffered):
+            if f.group == SCRATCH:
+                shape = _resolve(f, bound)
+                table[row, 0] = sizes[SCRATCH]
+                table[row, 1 : 1 + len(shape)] = shape
+                sizes[SCRATCH] += math.prod(shape)
+        outs = tuple(_resolve(f, bound) for f in self.outs)
+        ints = np.concatenate([table.ravel(), *parts[INTS]]).astype(I8)
+        consts = np.concatenate([np.zeros(0), *parts[CONSTS]]).astype(F8)
+        return Packed(self, ints, consts, sizes[SCRATCH], outs)
+
+
+def _bind(f: Field, shape: tuple[int, ...], bound: dict[str, int]) -> tuple[int, ...]:
+    """Check ``shape`` against ``f.shape``, binding the named dimensions not yet bound."""
+    if len(shape) != len(f.shape):
+        raise ValueError(f"{f.name}: {len(f.shape)} dimensions declared, got shape {shape}")
+    for want, got in zip(f.shape, shape, strict=True):
+        size = bound.setdefault(want, got) if isinstance(want, str) else want
+        if size != got:
+            raise ValueError(f"{f.name}: shape {shape} does not match {f.shape} ({want}={size})")
+    return shape
+
+
+def _resolve(f: Field, bound: Mapping[str, int]) -> tuple[int, ...]:
+    try:
+        return tuple(bound[d] if isinstance(d, str) else d for d in f.shape)
+    except KeyError as exc:
+        raise ValueError(f"{f.name}: dimension {exc} is not bound by any field") from None
+
+
+def _offset_in(value: np.ndarray, buffer: np.ndarray, f: Field) -> int:
+    """Offset of the view ``value`` in ``buffer`` (elements)."""
+    if value.size == 0:  # no bridge modes: nothing to read
+        return 0
+    start = value.__array_interface__["data"][0] - buffer.__array_interface__["data"][0]
+    if (
+        not np.shares_memory(value, buffer)
+        or value.dtype != F8
+        or not value.flags.c_contiguous
+        or start % value.itemsize
+        or start + value.nbytes > buffer.nbytes
+    ):
+        raise ValueError(f"{f.source} must be a contiguous float64 view into the member buffer")
+    return start // value.itemsize
+
+
+def _check_arg(f: Field, value: Any, bound: dict[str, int]) -> None:
+    if not f.shape:
+        if not isinstance(value, (float, np.floating)):
+            raise ValueError(f"{f.source} must be a float, got {type(value).__name__}")
+        return
+    if not isinstance(value, np.ndarray) or value.dtype != f.dtype:
+        raise ValueError(f"{f.source} must be a {np.dtype(f.dtype)} array")
+    _bind(f, value.shape, bound)
+
+
+class Packed:
+    """A layout packed for one owner: the INTS and CONSTS buffers, the scratch size and the
+    shapes of the OUT fields.
+
+    ``arguments(owner, scratch)`` gives ``pk`` without the OUT fields (the buffers, then the
+    ARG fields read on ``owner``), ``outputs()`` fresh OUT arrays by name, in the layout's
+    order. Both are generated from the layout as plain Python (attribute loads, np.empty): an
+    attrgetter over the same dotted paths took 1.3 us a call, a fifth of the Python side of
+    an environment step.
+    """
+
+    def __init__(
+        self,
+        layout: Layout,
+        ints: np.ndarray,
+        consts: np.ndarray,
+        scratch_size: int,
+        outs: tuple[tuple[int, ...], ...],
+    ) -> None:
+        self.layout = layout
+        self.ints = ints
+        self.consts = consts
+        self.scratch_size = scratch_size
+        self.outs = outs
+        self._generate()
+
+    def _generate(self) -> None:
+        layout = self.layout
+        reads = ", ".join(f"o.{s}" for s in (layout.members_source, *layout.sources))
+        self.arguments: Callable[[object, np.ndarray], tuple] = eval(
+            f"lambda o, scratch: (ints, consts, scratch, {reads})",
+            {"ints": self.ints, "consts": self.consts},
+        )
+        made = ", ".join(
+            f"{f.name!r}: empty({shape!r}, {np.dtype(f.dtype).name})"
+            for f, shape in zip(layout.outs, self.outs, strict=True)
+        )
+        dtypes = {np.dtype(t).name: t for t in (F8, I8, B1)}
+        self.outputs: Callable[[], dict[str, np.ndarray]] = eval(
+            f"lambda: {{{made}}}", {"empty": np.empty, **dtypes}
+        )
+
+    def __getstate__(self) -> dict[str, Any]:  # the generated functions do not pickle
+        return {k: v for k, v in self.__dict__.items() if k not in ("arguments", "outputs")}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._generate()
+
+    def view(self, scratch: np.ndarray, name: str) -> np.ndarray:
+        """A SCRATCH field of ``scratch`` (what the kernel reads or wrote there)."""
+        return unpack((self.ints, self.consts, scratch), name)
+
+
+def unpack(pk: tuple, name: str) -> Any:
+    """Field ``name`` of the packed arguments ``pk``: a view of its buffer in its shape (a
+    number for a scalar), or its own argument. Compiled for each literal ``name`` (below)."""
+    slot, row, ndim, _ = _REGISTRY[name]
+    if row < 0:
+        return pk[slot]
+    start, *shape = (int(x) for x in pk[0][row * ROW : row * ROW + 1 + ndim])
+    buffer = pk[slot]
+    if ndim == 0:
+        return buffer[start]
+    return buffer[start : start + math.prod(shape)].reshape(shape)
+
+
+if AVAILABLE:  # pragma: no cover - runs at compile time
+
+    @overload(unpack, prefer_literal=True)
+    def _unpack_compiled(pk, name):
+        """``unpack`` in compiled code: slot, row and rank are constants of the declaration."""
+        if not isinstance(name, types.StringLiteral):
+            raise TypingError("unpack(pk, name) needs a literal field name")
+        key = name.literal_value
+        if key not in _NAMES_BY_LENGTH.get(len(pk), ()):
+            raise TypingError(f"{key!r} is not a field of a layout with {len(pk)} arguments")
+        slot, row, ndim, dtype = _REGISTRY[key]
+        arg = pk.types[slot]
+        if row < 0:
+            rank, kind = (arg.ndim, arg.dtype) if isinstance(arg, types.Array) else (0, arg)
+            if rank != ndim or kind != from_dtype(np.dtype(dtype)):
+                raise TypingError(f"{key}: declared {ndim}-d {np.dtype(dtype)}, got {arg}")
+
+            def impl_arg(pk, name):
+                return pk[slot]
+
+            return impl_arg
+        o = row * ROW
+        if ndim == 0:
+
+            def impl0(pk, name):
+                return pk[slot][pk[0][o]]
+
+            return impl0
+        if ndim == 1:
+
+            def impl1(pk, name):
+                s = pk[0][o]
+                return pk[slot][s : s + pk[0][o + 1]]
+
+            return impl1
+        if ndim == 2:
+
+            def impl2(pk, name):
+                t = pk[0]
+                s, d0, d1 = t[o], t[o + 1], t[o + 2]
+                return pk[slot][s : s + d0 * d1].reshape((d0, d1))
+
+            return impl2
+        if ndim == 3:
+
+            def impl3(pk, name):
+                t = pk[0]
+                s, d0, d1, d2 = t[o], t[o + 1], t[o + 2], t[o + 3]
+                return pk[slot][s : s + d0 * d1 * d2].reshape((d0, d1, d2))
+
+            return impl3
+
+        def impl4(pk, name):
+            t = pk[0]
+            s, d0, d1, d2, d3 = t[o], t[o + 1], t[o + 2], t[o + 3], t[o + 4]
+            return pk[slot][s : s + d0 * d1 * d2 * d3].reshape((d0, d1, d2, d3))
+
+        return impl4
+
+
+PHYSICS = Layout(
+    "physics",
+    (
+        # Constants of the engine (CrossingEngine.kernel_constants).
+        Field("use_rate", INTS, (), I8),  # 1: the EMS damps the irregularity rate too
+        Field("rails", INTS, ("nc",), I8),  # rail under each magnet: 0 left, 1 right
+        Field("coef", CONSTS, (8,)),  # Newmark a0 .. a7
+        Field("dt", CONSTS),
+        Field("x_start", CONSTS),  # vehicle-centre position at t = 0 (m)
+        Field("contact_x", CONSTS, ("nc",)),
+        Field("table", CONSTS, ("n_grid", "nc", 2, "n")),  # contact shapes on the bridge grid
+        Field("grid_scale", CONSTS),  # table rows per metre
+        Field("wind_dt", CONSTS),
+        Field("yaw_deg", CONSTS, ("ny",)),
+        Field("yaw_coeff", CONSTS, ("ny", 4)),
+        Field("half_rho", CONSTS),
+        Field("aero_map", CONSTS, ("nv", 4)),
+        Field("e_map", CONSTS, ("npr", "nv")),  # E of Eq. 10
+        # Per-member constants of the CoupledSystem (Schur / Woodbury factors).
+        Field("kp", MEMBERS, ("b", "npr"), source="system.kp"),
+        Field("cp", MEMBERS, ("b", "npr"), source="system.cp"),
+        Field("cr", MEMBERS, ("b", "npr"), source="system.cr"),
+        Field("static_load", MEMBERS, ("b", "npr"), source="system.static_load"),
+        Field("lam", MEMBERS, ("b", "n"), source="system.lam"),
+        Field("damp_g", MEMBERS, ("b", "n"), source="system.damp_g"),
+        Field("mass_v", MEMBERS, ("b", "nv", "nv"), source="system.mass_v"),
+        Field("damp_v", MEMBERS, ("b", "nv", "nv"), source="system.damp_v"),
+        Field("a_vv_inv", MEMBERS, ("b", "nv", "nv"), source="system.a_vv_inv"),
+        Field("p", MEMBERS, ("b", "npr", "nv"), source="system.p"),
+        Field("pt", MEMBERS, ("b", "nv", "npr"), source="system.pt"),
+        Field("wm", MEMBERS, ("b", "npr", "npr"), source="system.wm"),
+        # Held control forces (N) in; the inputs at the final time and the gap signals out.
+        Field("control", SCRATCH, ("b", "npr")),
+        Field("out_phi", SCRATCH, ("b", "npr", "n")),
+        Field("out_irr", SCRATCH, ("b", "npr")),
+        Field("out_rate", SCRATCH, ("b", "npr")),
+        Field("out_wind", SCRATCH, ("b",)),
+        Field("out_gap", SCRATCH, ("b", "npr")),
+        Field("out_gap_rate", SCRATCH, ("b", "npr")),
+        # The engine's fields and state, read at each call.
+        Field("rough_x0", ARG, source="rough_x0"),
+        Field("rough_dx", ARG, source="rough_dx"),
+        Field("rough_vals", ARG, ("b", "n_rails", "nx"), source="rough_values"),
+        Field("rough_slopes", ARG, ("b", "n_rails", "nx"), source="rough_slopes"),
+        Field("wind_u", ARG, ("b", "nt"), source="wind_u"),
+        Field("bridge_force", ARG, ("b", "nt", "n"), source="bridge_force"),
+        Field("t", ARG, ("b",), source="t"),
+        Field("steps", ARG, ("b",), I8, source="steps"),
+        Field("speed", ARG, ("b",), source="speed"),
+        Field("wind_speed", ARG, ("b",), source="wind_speed"),
+        Field("u", ARG, ("b", "nd"), source="state.u"),
+        Field("v", ARG, ("b", "nd"), source="state.v"),
+        Field("a", ARG, ("b", "nd"), source="state.a"),
+    ),
+)
+N_PHYSICS = PHYSICS.length  # pk[:N_PHYSICS] is the PHYSICS part of an extension's pk
+
+# A passive crossing recorded step by step (CrossingEngine.run_recorded).
+RECORDED = PHYSICS.extend(
+    "recorded",
+    (
+        Field("rec_u", OUT, ("n_rec", "nd")),
+        Field("rec_v", OUT, ("n_rec", "nd")),
+        Field("rec_a", OUT, ("n_rec", "nd")),
+        Field("rec_gap", OUT, ("n_rec", "npr")),
+        Field("rec_irr", OUT, ("n_rec", "npr")),
+        Field("rec_wind", OUT, ("n_rec",)),
+    ),
+)
+
+# A whole SuspensionTask.step (SuspensionTask._packed_constants); sources on the task.
+TASK = PHYSICS.extend(
+    "task",
+    (
+        Field("axes", INTS, (2,), I8),  # cabin HEAVE and SWAY DOFs
+        Field("plan", INTS, ("n_obs",), I8),  # observation channel -> source column
+        Field("force_limit", CONSTS),  # N per unit action
+        Field("control_dt", CONSTS),
+        Field("wk_sos", CONSTS, ("ns_wk", 6)),
+        Field("wd_sos", CONSTS, ("ns_wd", 6)),
+        Field("inv_limits", CONSTS, ("n_gap",)),  # 1 / safe band of each gap checked
+        Field("weights", CONSTS, (5,)),  # w_comfort, w_gap, w_effort, comfort_ref^2, term. cost
+        Field("geometry", CONSTS, (4,)),  # x_start, x_end, bridge length, on_bridge
+        Field("bridge_scale", CONSTS, ("n",)),
+        Field("low", CONSTS, ("n_obs",)),
+        Field("high", CONSTS, ("n_obs",)),
+        Field("scale", CONSTS, ("n_obs",)),
+        Field("v_start", SCRATCH, ("b", "nv")),  # vehicle velocities before the step
+        Field("speed_kmh", ARG, ("b",), source="engine.speed_kmh"),
+        Field("wk_state", ARG, ("ns_wk", 2, "b"), source="wk.state"),
+        Field("wd_state", ARG, ("ns_wd", 2, "b"), source="wd.state"),
+        Field("control_steps", ARG, ("b",), I8, source="control_steps"),
+        Field("max_control_steps", ARG, ("b",), I8, source="max_control_steps"),
+        Field("history", ARG, ("b", "n_hist", "n_obs"), source="history"),
+        Field("gap_max", ARG, ("b",), source="last_gap_max"),
+        Field("action_out", OUT, ("b", "na")),  # the clipped actions
+        Field("obs", OUT, ("b", "n_flat")),  # the history, flattened
+        Field("terms", OUT, ("b", 4)),  # reward terms, in REWARD_NAMES order
+        Field("terminated", OUT, ("b",), B1),
+        Field("truncated", OUT, ("b",), B1),
+    ),
+    owner="engine.",
+)
+
+
+# -- the physics step ---------------------------------------------------------------------------
 
 
 @njit(cache=True)
@@ -83,66 +519,38 @@ def _solve_small(m: np.ndarray, x: np.ndarray) -> np.ndarray:  # pragma: no cove
 
 
 @njit(cache=True)
-def _advance_range(  # pragma: no cover - compiled
-    b_lo,
-    b_hi,
-    n_sub,
-    dt,
-    coef,
-    t,
-    steps,
-    speed,
-    wind_speed,
-    x_start,
-    contact_x,
-    table,
-    grid_scale,
-    rough_vals,
-    rough_slopes,
-    rough_x0,
-    rough_dx,
-    rails,
-    wind_u,
-    wind_dt,
-    yaw_deg,
-    yaw_coeff,
-    half_rho,
-    aero_map,
-    bridge_force,
-    kp,
-    cp,
-    cr,
-    use_rate,
-    static_load,
-    e_map,
-    mass_v,
-    damp_v,
-    lam,
-    damp_g,
-    p,
-    pt,
-    wm,
-    a_vv_inv,
-    control,
-    u,
-    v,
-    a,
-    out_phi,
-    out_irr,
-    out_rate,
-    out_wind,
-    out_gap,
-    out_gap_rate,
-):
-    """Advance members ``b_lo .. b_hi - 1`` ``n_sub`` physics steps under held ``control``.
+def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
+    """Advance members ``b_lo .. b_hi - 1`` ``n_sub`` physics steps under the held ``control``.
 
-    Arrays are those of the engine and its CoupledSystem (same names, batch first). State
-    ``u, v, a``, clocks ``t`` and counters ``steps`` are updated in place; ``out_*`` receive
-    the inputs at the final time (contact shapes, irregularity, its rate, wind at the vehicle)
-    and the gap deviation and gap rate per primary element (guideway + irregularity minus
-    magnet, as ``CrossingEngine.gap_signals``).
+    ``pk``: PHYSICS arguments. State ``u, v, a``, clocks ``t`` and counters ``steps`` are
+    updated in place; ``out_*`` receive the inputs at the final time (contact shapes,
+    irregularity, its rate, wind at the vehicle) and the gap deviation and gap rate per primary
+    element (guideway + irregularity minus magnet, as ``CrossingEngine.gap_signals``).
     """
-    a0, a1, a2, a3, a4, a5, a6, a7 = coef
+    a0, a1, a2, a3, a4, a5, a6, a7 = unpack(pk, "coef")
+    dt, x_start, use_rate = unpack(pk, "dt"), unpack(pk, "x_start"), unpack(pk, "use_rate") != 0
+    contact_x, rails = unpack(pk, "contact_x"), unpack(pk, "rails")
+    table, grid_scale = unpack(pk, "table"), unpack(pk, "grid_scale")
+    rough_vals, rough_slopes = unpack(pk, "rough_vals"), unpack(pk, "rough_slopes")
+    rough_x0, rough_dx = unpack(pk, "rough_x0"), unpack(pk, "rough_dx")
+    wind_u, wind_dt = unpack(pk, "wind_u"), unpack(pk, "wind_dt")
+    bridge_force = unpack(pk, "bridge_force")
+    yaw_deg, yaw_coeff = unpack(pk, "yaw_deg"), unpack(pk, "yaw_coeff")
+    half_rho, aero_map, e_map = unpack(pk, "half_rho"), unpack(pk, "aero_map"), unpack(pk, "e_map")
+    kp, cp, cr = unpack(pk, "kp"), unpack(pk, "cp"), unpack(pk, "cr")
+    static_load, lam, damp_g = unpack(pk, "static_load"), unpack(pk, "lam"), unpack(pk, "damp_g")
+    mass_v, damp_v, a_vv_inv = unpack(pk, "mass_v"), unpack(pk, "damp_v"), unpack(pk, "a_vv_inv")
+    p, pt, wm = unpack(pk, "p"), unpack(pk, "pt"), unpack(pk, "wm")
+    t, steps = unpack(pk, "t"), unpack(pk, "steps")
+    speed, wind_speed = unpack(pk, "speed"), unpack(pk, "wind_speed")
+    u, v, a, control = unpack(pk, "u"), unpack(pk, "v"), unpack(pk, "a"), unpack(pk, "control")
+    out_phi, out_irr, out_rate = (
+        unpack(pk, "out_phi"),
+        unpack(pk, "out_irr"),
+        unpack(pk, "out_rate"),
+    )
+    out_wind, out_gap = unpack(pk, "out_wind"), unpack(pk, "out_gap")
+    out_gap_rate = unpack(pk, "out_gap_rate")
     n_dof = u.shape[1]
     npr = kp.shape[1]
     nc = npr // 2
@@ -285,11 +693,6 @@ def _advance_range(  # pragma: no cover - compiled
                 sol_g = _solve_small(s_mat, rhs_g)
                 for i in range(n):
                     u_new[i] = sol_g[i]
-                for k in range(npr):
-                    acc = 0.0
-                    for i in range(n):
-                        acc += phi[k, i] * u_new[i]
-                    phix[k] = acc
             elif n > 0:
                 for k in range(npr):
                     for i in range(n):
@@ -321,6 +724,7 @@ def _advance_range(  # pragma: no cover - compiled
                     for k in range(npr):
                         acc -= phi_l[k, i] * tmp[k]
                     u_new[i] = acc
+            if n > 0:  # Phi x of the new bridge coordinates, for the vehicle block
                 for k in range(npr):
                     acc = 0.0
                     for i in range(n):
@@ -360,289 +764,113 @@ def _advance_range(  # pragma: no cover - compiled
             out_gap_rate[b, k] = rate[k] - rel_v
 
 
-@njit(cache=True)
-def control_step(  # pragma: no cover - compiled
-    n_sub,
-    dt,
-    coef,
-    t,
-    steps,
-    speed,
-    wind_speed,
-    x_start,
-    contact_x,
-    table,
-    grid_scale,
-    rough_vals,
-    rough_slopes,
-    rough_x0,
-    rough_dx,
-    rails,
-    wind_u,
-    wind_dt,
-    yaw_deg,
-    yaw_coeff,
-    half_rho,
-    aero_map,
-    bridge_force,
-    kp,
-    cp,
-    cr,
-    use_rate,
-    static_load,
-    e_map,
-    mass_v,
-    damp_v,
-    lam,
-    damp_g,
-    p,
-    pt,
-    wm,
-    a_vv_inv,
-    control,
-    u,
-    v,
-    a,
-    out_phi,
-    out_irr,
-    out_rate,
-    out_wind,
-    out_gap,
-    out_gap_rate,
-):
-    """Advance every member ``n_sub`` physics steps under the held ``control`` forces.
-
-    Arrays are those of the engine and its CoupledSystem (same names, batch first). State
-    ``u, v, a``, clocks ``t`` and counters ``steps`` are updated in place; ``out_*`` receive
-    the inputs at the final time (contact shapes, irregularity, its rate, wind at the vehicle)
-    and the gap deviation and gap rate per primary element (guideway + irregularity minus
-    magnet, as ``CrossingEngine.gap_signals``).
-    """
-    _advance_range(
-        0,
-        u.shape[0],
-        n_sub,
-        dt,
-        coef,
-        t,
-        steps,
-        speed,
-        wind_speed,
-        x_start,
-        contact_x,
-        table,
-        grid_scale,
-        rough_vals,
-        rough_slopes,
-        rough_x0,
-        rough_dx,
-        rails,
-        wind_u,
-        wind_dt,
-        yaw_deg,
-        yaw_coeff,
-        half_rho,
-        aero_map,
-        bridge_force,
-        kp,
-        cp,
-        cr,
-        use_rate,
-        static_load,
-        e_map,
-        mass_v,
-        damp_v,
-        lam,
-        damp_g,
-        p,
-        pt,
-        wm,
-        a_vv_inv,
-        control,
-        u,
-        v,
-        a,
-        out_phi,
-        out_irr,
-        out_rate,
-        out_wind,
-        out_gap,
-        out_gap_rate,
-    )
-
-
 @njit(cache=True, parallel=True)
-def control_step_parallel(  # pragma: no cover - compiled
-    n_chunks,
-    n_sub,
-    dt,
-    coef,
-    t,
-    steps,
-    speed,
-    wind_speed,
-    x_start,
-    contact_x,
-    table,
-    grid_scale,
-    rough_vals,
-    rough_slopes,
-    rough_x0,
-    rough_dx,
-    rails,
-    wind_u,
-    wind_dt,
-    yaw_deg,
-    yaw_coeff,
-    half_rho,
-    aero_map,
-    bridge_force,
-    kp,
-    cp,
-    cr,
-    use_rate,
-    static_load,
-    e_map,
-    mass_v,
-    damp_v,
-    lam,
-    damp_g,
-    p,
-    pt,
-    wm,
-    a_vv_inv,
-    control,
-    u,
-    v,
-    a,
-    out_phi,
-    out_irr,
-    out_rate,
-    out_wind,
-    out_gap,
-    out_gap_rate,
-):
-    """:func:`control_step` with the members split into ``n_chunks`` run on numba's threads.
+def _advance_parallel(n_chunks, n_sub, pk):  # pragma: no cover - compiled
+    """:func:`_advance_range` of all members in ``n_chunks`` chunks on numba's threads.
 
     Members are independent, so each chunk is the serial loop on its own scratch space; the
     result is the same to the bit.
     """
-    n_b = u.shape[0]
+    n_b = unpack(pk, "u").shape[0]
     for c in prange(n_chunks):
-        _advance_range(
-            c * n_b // n_chunks,
-            (c + 1) * n_b // n_chunks,
-            n_sub,
-            dt,
-            coef,
-            t,
-            steps,
-            speed,
-            wind_speed,
-            x_start,
-            contact_x,
-            table,
-            grid_scale,
-            rough_vals,
-            rough_slopes,
-            rough_x0,
-            rough_dx,
-            rails,
-            wind_u,
-            wind_dt,
-            yaw_deg,
-            yaw_coeff,
-            half_rho,
-            aero_map,
-            bridge_force,
-            kp,
-            cp,
-            cr,
-            use_rate,
-            static_load,
-            e_map,
-            mass_v,
-            damp_v,
-            lam,
-            damp_g,
-            p,
-            pt,
-            wm,
-            a_vv_inv,
-            control,
-            u,
-            v,
-            a,
-            out_phi,
-            out_irr,
-            out_rate,
-            out_wind,
-            out_gap,
-            out_gap_rate,
-        )
+        _advance_range(c * n_b // n_chunks, (c + 1) * n_b // n_chunks, n_sub, pk)
+
+
+@njit(cache=True)
+def control_step(n_sub, *pk):  # pragma: no cover - compiled
+    """Advance every member ``n_sub`` physics steps under the held ``control`` (PHYSICS)."""
+    _advance_range(0, unpack(pk, "u").shape[0], n_sub, pk)
+
+
+@njit(cache=True)
+def control_step_parallel(n_chunks, n_sub, *pk):  # pragma: no cover - compiled
+    """:func:`control_step` with the members in ``n_chunks`` chunks on numba's threads."""
+    _advance_parallel(n_chunks, n_sub, pk)
+
+
+@njit(cache=True)
+def run_recorded(n_steps, *pk):  # pragma: no cover - compiled
+    """``n_steps`` single physics steps of a one-member batch, recording each new state.
+
+    ``pk``: RECORDED arguments. Rows 0 .. n_steps - 1 of ``rec_*`` receive the state, gap
+    deviations, irregularity and wind at the vehicle after steps 1 .. n_steps (a passive
+    crossing's time histories).
+    """
+    physics = pk[:N_PHYSICS]
+    u, v, a = unpack(pk, "u"), unpack(pk, "v"), unpack(pk, "a")
+    out_gap, out_irr, out_wind = (
+        unpack(pk, "out_gap"),
+        unpack(pk, "out_irr"),
+        unpack(pk, "out_wind"),
+    )
+    rec_u, rec_v, rec_a = unpack(pk, "rec_u"), unpack(pk, "rec_v"), unpack(pk, "rec_a")
+    rec_gap, rec_irr, rec_wind = (
+        unpack(pk, "rec_gap"),
+        unpack(pk, "rec_irr"),
+        unpack(pk, "rec_wind"),
+    )
+    for k in range(n_steps):
+        _advance_range(0, 1, 1, physics)
+        rec_u[k] = u[0]
+        rec_v[k] = v[0]
+        rec_a[k] = a[0]
+        rec_gap[k] = out_gap[0]
+        rec_irr[k] = out_irr[0]
+        rec_wind[k] = out_wind[0]
+
+
+# -- the control task ---------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def _sos_one(sos, state, b, x):  # pragma: no cover - compiled
+    """Member ``b``'s next output of second-order sections (DF2T, as OnlineWeighting.step)."""
+    w = x
+    for s in range(sos.shape[0]):
+        y = sos[s, 0] * w + state[s, 0, b]
+        state[s, 0, b] = sos[s, 1] * w - sos[s, 4] * y + state[s, 1, b]
+        state[s, 1, b] = sos[s, 2] * w - sos[s, 5] * y
+        w = y
+    return w
 
 
 @njit(cache=True)
 def sos_step(sos, state, x, out):  # pragma: no cover - compiled
-    """One sample of a batch through second-order sections (DF2T, as OnlineWeighting.step)."""
-    n_s = sos.shape[0]
+    """One sample of a batch through second-order sections (state (n_sections, 2, batch))."""
     for b in range(x.shape[0]):
-        w = x[b]
-        for s in range(n_s):
-            y = sos[s, 0] * w + state[s, 0, b]
-            state[s, 0, b] = sos[s, 1] * w - sos[s, 4] * y + state[s, 1, b]
-            state[s, 1, b] = sos[s, 2] * w - sos[s, 5] * y
-            w = y
-        out[b] = w
+        out[b] = _sos_one(sos, state, b, x[b])
 
 
 @njit(cache=True)
-def task_post(  # pragma: no cover - compiled
-    u,
-    v,
-    v_start,
-    a,
-    n,
-    control_dt,
-    axes,
-    wk_sos,
-    wk_state,
-    wd_sos,
-    wd_state,
-    gap,
-    gap_rate,
-    inv_limits,
-    action,
-    weights,
-    control_steps,
-    max_control_steps,
-    geometry,
-    speed,
-    speed_kmh,
-    t,
-    bridge_scale,
-    plan,
-    low,
-    high,
-    scale,
-    history,
-    obs,
-    terms,
-    terminated,
-    truncated,
-    gap_max,
-):
-    """Everything SuspensionTask.step does after the physics, for a batch, in one call.
+def _task_post(pk):  # pragma: no cover - compiled
+    """Everything SuspensionTask.step does after the physics, for a batch (TASK arguments).
 
     The same arithmetic as the numpy path of SuspensionTask.step / _frames (without sensor
     noise): mean cabin accelerations over the control step, the Wk / Wd online filters, the
     reward terms and the termination flags, then the observation frame gathered through
     ``plan`` from the concatenated sources, clipped to the sensor ranges and scaled, pushed
-    into the history. ``axes`` = (HEAVE, SWAY, n_contacts); ``weights`` = (w_comfort, w_gap,
-    w_effort, comfort_ref^2, termination_cost); ``geometry`` = (x_start, x_end,
-    bridge_length, on_bridge). Updates ``control_steps``, the filter states and ``history``.
+    into the history. Updates ``control_steps``, the filter states and ``history``.
     """
-    heave, sway, nc = axes[0], axes[1], axes[2]
+    u, v, v_start, a = unpack(pk, "u"), unpack(pk, "v"), unpack(pk, "v_start"), unpack(pk, "a")
+    control_dt, axes, nc = (
+        unpack(pk, "control_dt"),
+        unpack(pk, "axes"),
+        unpack(pk, "rails").shape[0],
+    )
+    wk_sos, wk_state = unpack(pk, "wk_sos"), unpack(pk, "wk_state")
+    wd_sos, wd_state = unpack(pk, "wd_sos"), unpack(pk, "wd_state")
+    gap, gap_rate = unpack(pk, "out_gap"), unpack(pk, "out_gap_rate")
+    inv_limits, action = unpack(pk, "inv_limits"), unpack(pk, "action_out")
+    weights, geometry = unpack(pk, "weights"), unpack(pk, "geometry")
+    control_steps, max_control_steps = unpack(pk, "control_steps"), unpack(pk, "max_control_steps")
+    speed, speed_kmh, t = unpack(pk, "speed"), unpack(pk, "speed_kmh"), unpack(pk, "t")
+    bridge_scale, plan = unpack(pk, "bridge_scale"), unpack(pk, "plan")
+    low, high, scale = unpack(pk, "low"), unpack(pk, "high"), unpack(pk, "scale")
+    history, obs, terms = unpack(pk, "history"), unpack(pk, "obs"), unpack(pk, "terms")
+    terminated, truncated = unpack(pk, "terminated"), unpack(pk, "truncated")
+    gap_max = unpack(pk, "gap_max")
+    n = u.shape[1] - v_start.shape[1]
+    heave, sway = axes[0], axes[1]
     w_comfort, w_gap, w_effort, ref2, term_cost = weights
     x_start, x_end, length, on_bridge = geometry
     n_b, n_hist, n_obs = history.shape
@@ -653,16 +881,13 @@ def task_post(  # pragma: no cover - compiled
     n_src = 2 * npr + 4 * nv + 2 * n + 3 + na
     src = np.empty(n_src)
     acc = np.empty(nv)
-    out = np.empty(1)
     for b in range(n_b):
         for k in range(nv):
             acc[k] = (v[b, n + k] - v_start[b, k]) / control_dt
         control_steps[b] += 1
         # ISO 2631-1 filters (sos_step on one member).
-        _sos_one(wk_sos, wk_state, b, acc[heave], out)
-        a_wz = out[0]
-        _sos_one(wd_sos, wd_state, b, acc[sway], out)
-        a_wy = out[0]
+        a_wz = _sos_one(wk_sos, wk_state, b, acc[heave])
+        a_wy = _sos_one(wd_sos, wd_state, b, acc[sway])
         big = 0.0
         ratio2 = 0.0
         gmax = 0.0
@@ -730,144 +955,18 @@ def task_post(  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def task_step_packed(  # pragma: no cover - compiled
-    n_sub,
-    n_chunks,
-    ints,
-    consts,
-    members,
-    scratch,
-    rough_vals,
-    rough_slopes,
-    rough_x0,
-    rough_dx,
-    wind_u,
-    bridge_force,
-    t,
-    steps,
-    speed,
-    wind_speed,
-    speed_kmh,
-    u,
-    v,
-    a,
-    wk_state,
-    wd_state,
-    control_steps,
-    max_control_steps,
-    history,
-    action_in,
-    action_out,
-    obs,
-    terms,
-    terminated,
-    truncated,
-    gap_max,
-):
-    """A whole SuspensionTask.step in one call: clip the actions, scale them to forces on the
-    primary elements, the substeps of :func:`control_step`, then :func:`task_post`.
-
-    numba's dispatch costs some 50 ns per array argument (type check and unboxing), and the
-    arrays of those two functions are some 75. So the constants of the task (``ints``,
-    ``consts``: see ``SuspensionTask._packed_constants`` for the order), the per-member
-    constants of the coupled system (``members``: ``CoupledSystem.member_buffer``, in
-    MEMBER_FIELDS order) and the scratch arrays (``scratch``: the control forces, the vehicle
-    velocities before the step and control_step's outputs) come as flat arrays and are viewed
-    here in their shapes. ``action_out`` receives the clipped actions. ``n_chunks > 1`` runs
-    the substeps as :func:`control_step_parallel` (bit-identical to the serial loop).
+def task_step_packed(n_sub, n_chunks, action_in, *pk):  # pragma: no cover - compiled
+    """A whole SuspensionTask.step in one call (TASK arguments): clip the actions
+    ``action_in``, scale them to forces on the primary elements, the substeps of
+    :func:`control_step`, then :func:`_task_post`. ``action_out`` receives the clipped
+    actions. ``n_chunks > 1`` runs the substeps on numba's threads (bit-identical).
     """
-    n, nc, ny, n_grid, n_obs = ints[0], ints[1], ints[2], ints[3], ints[4]
-    ns_wk, ns_wd, n_gap = ints[5], ints[6], ints[7]
-    axes = ints[8:11]
-    use_rate = ints[11] != 0
-    rails = ints[12 : 12 + nc]
-    plan = ints[12 + nc : 12 + nc + n_obs]
-    b = u.shape[0]
-    nv = u.shape[1] - n
-    npr = 2 * nc
-    coef = (
-        consts[0],
-        consts[1],
-        consts[2],
-        consts[3],
-        consts[4],
-        consts[5],
-        consts[6],
-        consts[7],
-    )
-    dt, x_start, grid_scale, wind_dt = consts[8], consts[9], consts[10], consts[11]
-    half_rho, force_limit, control_dt = consts[12], consts[13], consts[14]
-    o = 15
-    contact_x = consts[o : o + nc]
-    o += nc
-    size = n_grid * nc * 2 * n
-    table = consts[o : o + size].reshape((n_grid, nc, 2, n))
-    o += size
-    yaw_deg = consts[o : o + ny]
-    o += ny
-    yaw_coeff = consts[o : o + 4 * ny].reshape((ny, 4))
-    o += 4 * ny
-    aero_map = consts[o : o + 4 * nv].reshape((nv, 4))
-    o += 4 * nv
-    e_map = consts[o : o + npr * nv].reshape((npr, nv))
-    o += npr * nv
-    wk_sos = consts[o : o + 6 * ns_wk].reshape((ns_wk, 6))
-    o += 6 * ns_wk
-    wd_sos = consts[o : o + 6 * ns_wd].reshape((ns_wd, 6))
-    o += 6 * ns_wd
-    inv_limits = consts[o : o + n_gap]
-    o += n_gap
-    weights = consts[o : o + 5]
-    o += 5
-    geometry = consts[o : o + 4]
-    o += 4
-    bridge_scale = consts[o : o + n]
-    o += n
-    low = consts[o : o + n_obs]
-    o += n_obs
-    high = consts[o : o + n_obs]
-    o += n_obs
-    scale = consts[o : o + n_obs]
-    m = 0
-    kp = members[m : m + b * npr].reshape((b, npr))
-    m += b * npr
-    cp = members[m : m + b * npr].reshape((b, npr))
-    m += b * npr
-    cr = members[m : m + b * npr].reshape((b, npr))
-    m += b * npr
-    static_load = members[m : m + b * npr].reshape((b, npr))
-    m += b * npr
-    lam = members[m : m + b * n].reshape((b, n))
-    m += b * n
-    damp_g = members[m : m + b * n].reshape((b, n))
-    m += b * n
-    mass_v = members[m : m + b * nv * nv].reshape((b, nv, nv))
-    m += b * nv * nv
-    damp_v = members[m : m + b * nv * nv].reshape((b, nv, nv))
-    m += b * nv * nv
-    a_vv_inv = members[m : m + b * nv * nv].reshape((b, nv, nv))
-    m += b * nv * nv
-    p = members[m : m + b * npr * nv].reshape((b, npr, nv))
-    m += b * npr * nv
-    pt = members[m : m + b * nv * npr].reshape((b, nv, npr))
-    m += b * nv * npr
-    wm = members[m : m + b * npr * npr].reshape((b, npr, npr))
-    k = 0
-    control = scratch[k : k + b * npr].reshape((b, npr))
-    k += b * npr
-    v_start = scratch[k : k + b * nv].reshape((b, nv))
-    k += b * nv
-    out_phi = scratch[k : k + b * npr * n].reshape((b, npr, n))
-    k += b * npr * n
-    out_irr = scratch[k : k + b * npr].reshape((b, npr))
-    k += b * npr
-    out_rate = scratch[k : k + b * npr].reshape((b, npr))
-    k += b * npr
-    out_wind = scratch[k : k + b]
-    k += b
-    out_gap = scratch[k : k + b * npr].reshape((b, npr))
-    k += b * npr
-    out_gap_rate = scratch[k : k + b * npr].reshape((b, npr))
+    physics = pk[:N_PHYSICS]
+    control, action_out = unpack(pk, "control"), unpack(pk, "action_out")
+    force_limit, v_start, v = unpack(pk, "force_limit"), unpack(pk, "v_start"), unpack(pk, "v")
+    b, npr = control.shape
+    nv = v_start.shape[1]
+    n = v.shape[1] - nv
     # Clipped actions to forces on the primary elements; the velocities before the step.
     na = action_in.shape[1]
     for i in range(b):
@@ -880,278 +979,7 @@ def task_step_packed(  # pragma: no cover - compiled
         for j in range(nv):
             v_start[i, j] = v[i, n + j]
     if n_chunks > 1:  # members in chunks on numba's threads (see PARALLEL_MIN_BATCH)
-        control_step_parallel(
-            n_chunks,
-            n_sub,
-            dt,
-            coef,
-            t,
-            steps,
-            speed,
-            wind_speed,
-            x_start,
-            contact_x,
-            table,
-            grid_scale,
-            rough_vals,
-            rough_slopes,
-            rough_x0,
-            rough_dx,
-            rails,
-            wind_u,
-            wind_dt,
-            yaw_deg,
-            yaw_coeff,
-            half_rho,
-            aero_map,
-            bridge_force,
-            kp,
-            cp,
-            cr,
-            use_rate,
-            static_load,
-            e_map,
-            mass_v,
-            damp_v,
-            lam,
-            damp_g,
-            p,
-            pt,
-            wm,
-            a_vv_inv,
-            control,
-            u,
-            v,
-            a,
-            out_phi,
-            out_irr,
-            out_rate,
-            out_wind,
-            out_gap,
-            out_gap_rate,
-        )
+        _advance_parallel(n_chunks, n_sub, physics)
     else:
-        _advance_range(
-            0,
-            b,
-            n_sub,
-            dt,
-            coef,
-            t,
-            steps,
-            speed,
-            wind_speed,
-            x_start,
-            contact_x,
-            table,
-            grid_scale,
-            rough_vals,
-            rough_slopes,
-            rough_x0,
-            rough_dx,
-            rails,
-            wind_u,
-            wind_dt,
-            yaw_deg,
-            yaw_coeff,
-            half_rho,
-            aero_map,
-            bridge_force,
-            kp,
-            cp,
-            cr,
-            use_rate,
-            static_load,
-            e_map,
-            mass_v,
-            damp_v,
-            lam,
-            damp_g,
-            p,
-            pt,
-            wm,
-            a_vv_inv,
-            control,
-            u,
-            v,
-            a,
-            out_phi,
-            out_irr,
-            out_rate,
-            out_wind,
-            out_gap,
-            out_gap_rate,
-        )
-    task_post(
-        u,
-        v,
-        v_start,
-        a,
-        n,
-        control_dt,
-        axes,
-        wk_sos,
-        wk_state,
-        wd_sos,
-        wd_state,
-        out_gap,
-        out_gap_rate,
-        inv_limits,
-        action_out,
-        weights,
-        control_steps,
-        max_control_steps,
-        geometry,
-        speed,
-        speed_kmh,
-        t,
-        bridge_scale,
-        plan,
-        low,
-        high,
-        scale,
-        history,
-        obs,
-        terms,
-        terminated,
-        truncated,
-        gap_max,
-    )
-
-
-def scratch_size(b: int, n_primary: int, n_vehicle: int, n_bridge: int) -> int:
-    """Length of the ``scratch`` array of :func:`task_step_packed`."""
-    return b * (5 * n_primary + n_vehicle + n_primary * n_bridge + 1)
-
-
-@njit(cache=True)
-def _sos_one(sos, state, b, x, out):  # pragma: no cover - compiled
-    """Member ``b`` of sos_step."""
-    w = x
-    for s in range(sos.shape[0]):
-        y = sos[s, 0] * w + state[s, 0, b]
-        state[s, 0, b] = sos[s, 1] * w - sos[s, 4] * y + state[s, 1, b]
-        state[s, 1, b] = sos[s, 2] * w - sos[s, 5] * y
-        w = y
-    out[0] = w
-
-
-@njit(cache=True)
-def run_recorded(  # pragma: no cover - compiled
-    n_steps,
-    dt,
-    coef,
-    t,
-    steps,
-    speed,
-    wind_speed,
-    x_start,
-    contact_x,
-    table,
-    grid_scale,
-    rough_vals,
-    rough_slopes,
-    rough_x0,
-    rough_dx,
-    rails,
-    wind_u,
-    wind_dt,
-    yaw_deg,
-    yaw_coeff,
-    half_rho,
-    aero_map,
-    bridge_force,
-    kp,
-    cp,
-    cr,
-    use_rate,
-    static_load,
-    e_map,
-    mass_v,
-    damp_v,
-    lam,
-    damp_g,
-    p,
-    pt,
-    wm,
-    a_vv_inv,
-    control,
-    u,
-    v,
-    a,
-    rec_u,
-    rec_v,
-    rec_a,
-    rec_gap,
-    rec_irr,
-    rec_wind,
-):
-    """``n_steps`` single physics steps of a one-member batch, recording each new state.
-
-    Rows 0 .. n_steps - 1 of ``rec_*`` receive the state, gap deviations, irregularity and
-    wind at the vehicle after steps 1 .. n_steps (a passive crossing's time histories).
-    """
-    npr = kp.shape[1]
-    n = u.shape[1] - mass_v.shape[1]
-    out_phi = np.zeros((1, npr, n))
-    out_irr = np.zeros((1, npr))
-    out_rate = np.zeros((1, npr))
-    out_wind = np.zeros(1)
-    out_gap = np.zeros((1, npr))
-    out_gap_rate = np.zeros((1, npr))
-    for k in range(n_steps):
-        control_step(
-            1,
-            dt,
-            coef,
-            t,
-            steps,
-            speed,
-            wind_speed,
-            x_start,
-            contact_x,
-            table,
-            grid_scale,
-            rough_vals,
-            rough_slopes,
-            rough_x0,
-            rough_dx,
-            rails,
-            wind_u,
-            wind_dt,
-            yaw_deg,
-            yaw_coeff,
-            half_rho,
-            aero_map,
-            bridge_force,
-            kp,
-            cp,
-            cr,
-            use_rate,
-            static_load,
-            e_map,
-            mass_v,
-            damp_v,
-            lam,
-            damp_g,
-            p,
-            pt,
-            wm,
-            a_vv_inv,
-            control,
-            u,
-            v,
-            a,
-            out_phi,
-            out_irr,
-            out_rate,
-            out_wind,
-            out_gap,
-            out_gap_rate,
-        )
-        rec_u[k] = u[0]
-        rec_v[k] = v[0]
-        rec_a[k] = a[0]
-        rec_gap[k] = out_gap[0]
-        rec_irr[k] = out_irr[0]
-        rec_wind[k] = out_wind[0]
+        _advance_range(0, b, n_sub, physics)
+    _task_post(pk)

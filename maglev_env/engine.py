@@ -14,8 +14,8 @@ tables, the roughness profile (Eq. 11) and the mode shapes, for the whole batch 
 
 from __future__ import annotations
 
-import functools
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -25,6 +25,9 @@ from .coupled import CoupledState, CoupledSystem
 from .roughness import generate_profile
 from .vehicle import VehicleModel, utm01_model, utm01_modes
 from .wind import node_positions, simulate_wind_field
+
+if TYPE_CHECKING:
+    from ._kernel import Packed
 
 FloatArray = np.ndarray
 
@@ -153,6 +156,7 @@ class CrossingEngine:
         # The compiled substep loop when numba is installed (MAGLEV_ENV_NO_NUMBA=1 disables);
         # numba itself is imported on the first compiled step.
         self.use_kernel = kernel_available()
+        self._packed: Packed | None = None  # the compiled step's constants (_kernel_packed)
         self.last_profile = None  # fields of the member reset last (for inspection)
         self.last_wind_field = None
 
@@ -393,90 +397,49 @@ class CrossingEngine:
 
         if not _kernel.AVAILABLE:
             raise RuntimeError("the compiled kernel needs numba: pip install 'maglev_env[fast]'")
-        b, n, npr = self.batch, self.system.n_bridge, self.system.n_primary
-        out_phi = np.empty((b, npr, n))
-        out_irr = np.empty((b, npr))
-        out_rate = np.empty((b, npr))
-        out_wind = np.empty(b)
-        out_gap = np.empty((b, npr))
-        out_gap_rate = np.empty((b, npr))
-        chunks = _kernel.chunks_for(b)
+        packed = self._kernel_packed()
+        scratch = np.empty(packed.scratch_size)
+        packed.view(scratch, "control")[...] = 0.0 if control is None else control
+        args = packed.arguments(self, scratch)
+        chunks = _kernel.chunks_for(self.batch)
         if chunks > 1:
-            step = functools.partial(_kernel.control_step_parallel, chunks)
+            _kernel.control_step_parallel(chunks, n_sub, *args)
         else:
-            step = _kernel.control_step
-        step(
-            n_sub,
-            *self._kernel_args(control),
-            out_phi,
-            out_irr,
-            out_rate,
-            out_wind,
-            out_gap,
-            out_gap_rate,
-        )
+            _kernel.control_step(n_sub, *args)
+        names = {"phi": "out_phi", "irregularity": "out_irr", "irregularity_rate": "out_rate"}
+        names.update(wind_u="out_wind", gap="out_gap", gap_rate="out_gap_rate")
+        return {key: packed.view(scratch, name) for key, name in names.items()}
+
+    def kernel_constants(self) -> dict[str, object]:
+        """The engine's constants of the compiled step, by name (``_kernel.PHYSICS``)."""
+        sysm = self.system
+        n = sysm.n_bridge
+        c = sysm.coef
         return {
-            "phi": out_phi,
-            "irregularity": out_irr,
-            "irregularity_rate": out_rate,
-            "wind_u": out_wind,
-            "gap": out_gap,
-            "gap_rate": out_gap_rate,
+            "use_rate": int(sysm.include_irregularity_rate),
+            "rails": self.rails,
+            "coef": [c.a0, c.a1, c.a2, c.a3, c.a4, c.a5, c.a6, c.a7],
+            "dt": self.dt,
+            "x_start": self.x_start,
+            "contact_x": self.contact_x,
+            "table": sysm._contact_table if n else np.zeros((2, self.n_contacts, 2, 0)),
+            "grid_scale": sysm._grid_scale if n else 0.0,
+            "wind_dt": self.wind_dt,
+            "yaw_deg": self.aero.yaw_deg,
+            "yaw_coeff": self.aero.coeff,
+            "half_rho": self.aero.half_rho,
+            "aero_map": self.aero_map,
+            "e_map": sysm.E,
         }
 
-    def _kernel_args(self, control: FloatArray | None) -> tuple:
-        """Arguments of the compiled kernels after the step count, up to the state."""
-        assert self.rough_values is not None and self.rough_slopes is not None
-        sysm = self.system
-        b, n, npr = self.batch, sysm.n_bridge, sysm.n_primary
-        ctrl = np.zeros((b, npr)) if control is None else np.ascontiguousarray(control, float)
-        c = sysm.coef
-        coef = (c.a0, c.a1, c.a2, c.a3, c.a4, c.a5, c.a6, c.a7)
-        table = sysm._contact_table if n else np.zeros((2, self.n_contacts, 2, 0))
-        grid_scale = sysm._grid_scale if n else 0.0
-        st = self.state
-        return (
-            self.dt,
-            coef,
-            self.t,
-            self.steps,
-            self.speed,
-            self.wind_speed,
-            self.x_start,
-            self.contact_x,
-            table,
-            grid_scale,
-            self.rough_values,
-            self.rough_slopes,
-            self.rough_x0,
-            self.rough_dx,
-            self.rails,
-            self.wind_u,
-            self.wind_dt,
-            self.aero.yaw_deg,
-            self.aero.coeff,
-            self.aero.half_rho,
-            self.aero_map,
-            self.bridge_force,
-            sysm.kp,
-            sysm.cp,
-            sysm.cr,
-            sysm.include_irregularity_rate,
-            sysm.static_load,
-            sysm.E,
-            sysm.mass_v,
-            sysm.damp_v,
-            sysm.lam,
-            sysm.damp_g,
-            sysm.p,
-            sysm.pt,
-            sysm.wm,
-            sysm.a_vv_inv,
-            ctrl,
-            st.u,
-            st.v,
-            st.a,
-        )
+    def _kernel_packed(self) -> Packed:
+        """The PHYSICS arguments of this engine's compiled steps (packed on first use: the
+        constants are fixed at construction)."""
+        from . import _kernel
+
+        if self._packed is None:
+            self._packed = _kernel.PHYSICS.pack(self, self.kernel_constants())
+        return self._packed
 
     def run_recorded(self, n_steps: int) -> dict[str, FloatArray]:
         """Passive steps of a one-member engine with the compiled kernel, recording each step.
@@ -488,26 +451,13 @@ class CrossingEngine:
 
         if self.batch != 1:
             raise ValueError("run_recorded needs a one-member engine")
-        nd, npr = self.system.n_dof, self.system.n_primary
-        rec = {
-            "u": np.empty((n_steps, nd)),
-            "v": np.empty((n_steps, nd)),
-            "a": np.empty((n_steps, nd)),
-            "gap": np.empty((n_steps, npr)),
-            "irregularity": np.empty((n_steps, npr)),
-            "wind_u": np.empty(n_steps),
-        }
-        _kernel.run_recorded(
-            n_steps,
-            *self._kernel_args(None),
-            rec["u"],
-            rec["v"],
-            rec["a"],
-            rec["gap"],
-            rec["irregularity"],
-            rec["wind_u"],
-        )
-        return rec
+        packed = _kernel.RECORDED.pack(self, self.kernel_constants(), {"n_rec": n_steps})
+        scratch = np.zeros(packed.scratch_size)  # zero control forces
+        rec = packed.outputs()
+        _kernel.run_recorded(n_steps, *packed.arguments(self, scratch), *rec.values())
+        names = {"u": "rec_u", "v": "rec_v", "a": "rec_a", "gap": "rec_gap"}
+        names.update(irregularity="rec_irr", wind_u="rec_wind")
+        return {key: rec[name] for key, name in names.items()}
 
     def gap_signals(
         self, inp: dict[str, FloatArray], members: FloatArray | None = None

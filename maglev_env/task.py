@@ -614,50 +614,31 @@ class SuspensionTask:
         truncated = self.control_steps >= self.max_control_steps
         return obs, terms, np.zeros_like(exited), truncated
 
-    def _packed_constants(self) -> tuple[np.ndarray, FloatArray]:
-        """(ints, consts) of :func:`maglev_env._kernel.task_step_packed`, in its order."""
+    def _packed_constants(self):
+        """The TASK arguments of :func:`maglev_env._kernel.task_step_packed`: the engine's
+        constants and the task's, by name, with the task's state read at each call."""
+        from . import _kernel
+
         engine, cfg = self.engine, self.config
-        sysm = engine.system
-        n, nc, npr = sysm.n_bridge, self.nc, sysm.n_primary
-        table = sysm._contact_table if n else np.zeros((2, nc, 2, 0))
-        aero = engine.aero
-        c = sysm.coef
-        ints = np.concatenate(
-            [
-                [n, nc, aero.yaw_deg.size, table.shape[0], self.obs_size],
-                [self.wk.sos.shape[0], self.wd.sos.shape[0], self._inv_limits.size],
-                [HEAVE, SWAY, nc, int(bool(sysm.include_irregularity_rate))],
-                engine.rails,
-                self._plan,
-            ]
-        ).astype(np.int64)
-        assert engine.rails.size == nc and sysm.E.shape == (npr, sysm.n_vehicle)
-        scalars = [c.a0, c.a1, c.a2, c.a3, c.a4, c.a5, c.a6, c.a7, engine.dt, engine.x_start]
-        scalars += [sysm._grid_scale if n else 0.0, engine.wind_dt, aero.half_rho]
-        scalars += [self.force_limit_n, cfg.control_dt]
         weights = [cfg.w_comfort, cfg.w_gap, cfg.w_effort, cfg.comfort_ref_m_s2**2]
-        geometry = [engine.x_start, engine.x_end, engine.bridge_length, engine.on_bridge]
-        consts = np.concatenate(
-            [
-                np.asarray(scalars, dtype=np.float64),
-                engine.contact_x,
-                table.ravel(),
-                aero.yaw_deg,
-                aero.coeff.ravel(),
-                engine.aero_map.ravel(),
-                sysm.E.ravel(),
-                self.wk.sos.ravel(),
-                self.wd.sos.ravel(),
-                self._inv_limits,
-                [*weights, cfg.termination_cost],
-                np.asarray(geometry, dtype=np.float64),
-                self._bridge_scale,
-                self._low,
-                self._high,
-                self._scale,
-            ]
-        ).astype(np.float64)
-        return ints, consts
+        values = {
+            **engine.kernel_constants(),
+            "axes": [HEAVE, SWAY],
+            "plan": self._plan,
+            "force_limit": self.force_limit_n,
+            "control_dt": cfg.control_dt,
+            "wk_sos": self.wk.sos,
+            "wd_sos": self.wd.sos,
+            "inv_limits": self._inv_limits,
+            "weights": [*weights, cfg.termination_cost],
+            "geometry": [engine.x_start, engine.x_end, engine.bridge_length, engine.on_bridge],
+            "bridge_scale": self._bridge_scale,
+            "low": self._low,
+            "high": self._high,
+            "scale": self._scale,
+        }
+        dims = {"na": self.n_actions, "n_flat": self.history.shape[1] * self.obs_size}
+        return _kernel.TASK.pack(self, values, dims)
 
     def _step_kernel(
         self, action: FloatArray
@@ -666,56 +647,24 @@ class SuspensionTask:
         actions to forces, the Newmark substeps, then rewards, terminations and observation."""
         from . import _kernel
 
-        engine, b = self.engine, self.batch
-        sysm = engine.system
+        engine = self.engine
         if engine.rough_values is None or engine.rough_slopes is None:
             raise RuntimeError("reset every member (reset_member) before the first step")
         if self._kernel_static is None:
-            size = _kernel.scratch_size(b, sysm.n_primary, sysm.n_vehicle, sysm.n_bridge)
-            self._kernel_static = (*self._packed_constants(), np.empty(size))
-        ints, consts, scratch = self._kernel_static
-        st = engine.state
-        action_out = np.empty((b, self.n_actions))
-        obs = np.empty((b, self.history.shape[1] * self.obs_size))
-        terms = np.empty((b, 4))
-        terminated = np.empty(b, dtype=np.bool_)
-        truncated = np.empty(b, dtype=np.bool_)
+            packed = self._packed_constants()
+            self._kernel_static = (packed, np.empty(packed.scratch_size))
+        packed, scratch = self._kernel_static
+        out = packed.outputs()
         _kernel.task_step_packed(
             self.n_sub,
-            _kernel.chunks_for(b),
-            ints,
-            consts,
-            sysm.member_buffer,
-            scratch,
-            engine.rough_values,
-            engine.rough_slopes,
-            engine.rough_x0,
-            engine.rough_dx,
-            engine.wind_u,
-            engine.bridge_force,
-            engine.t,
-            engine.steps,
-            engine.speed,
-            engine.wind_speed,
-            engine.speed_kmh,
-            st.u,
-            st.v,
-            st.a,
-            self.wk.state,
-            self.wd.state,
-            self.control_steps,
-            self.max_control_steps,
-            self.history,
+            _kernel.chunks_for(self.batch),
             np.ascontiguousarray(action, dtype=np.float64),
-            action_out,
-            obs,
-            terms,
-            terminated,
-            truncated,
-            self.last_gap_max,
+            *packed.arguments(self, scratch),
+            *out.values(),
         )
-        self.prev_action = action_out
-        return obs, dict(zip(REWARD_NAMES, terms.T, strict=True)), terminated, truncated
+        self.prev_action = out["action_out"]
+        terms = dict(zip(REWARD_NAMES, out["terms"].T, strict=True))
+        return out["obs"], terms, out["terminated"], out["truncated"]
 
     def _weighted(self, mean_acc: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Wk-weighted vertical and Wd-weighted lateral cabin acceleration (online filters)."""

@@ -271,10 +271,10 @@ def make_vec_env(
 
     ``base``: the agent learns a residual on this controller (agents.residual).
     """
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+    from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
     on_bridge, registered = env_defaults(env_id)
-    venv = MaglevSB3VecEnv(
+    venv: VecEnv = MaglevSB3VecEnv(
         num_envs=n_envs,
         on_bridge=on_bridge,
         base=base,
@@ -414,7 +414,8 @@ def set_threads(n: int) -> dict[str, int | None]:
         import numba
     except ImportError:
         return counts
-    numba.set_num_threads(min(n, int(numba.config.NUMBA_NUM_THREADS)))
+    pool = int(getattr(numba.config, "NUMBA_NUM_THREADS", 1))
+    numba.set_num_threads(min(n, pool))
     counts["numba"] = int(numba.get_num_threads())
     return counts
 
@@ -523,14 +524,25 @@ class _Stop(BaseCallback):
 class _Eval(EvalCallback):
     """EvalCallback that writes its files atomically and stops evaluating on a signal."""
 
-    def __init__(self, *args: Any, signals: _Signals, folder: Path, **kwargs: Any) -> None:
+    def __init__(
+        self,
+        eval_env: Any,
+        signals: _Signals,
+        folder: Path,
+        n_eval_episodes: int,
+        eval_freq: int,
+        verbose: int,
+    ) -> None:
         super().__init__(
-            *args,
+            eval_env,
             callback_on_new_best=_SaveBest(folder / "best_model.zip"),
             callback_after_eval=_KeepEvaluations(folder / ".evaluations.partial.npz", folder),
-            best_model_save_path=None,
+            n_eval_episodes=n_eval_episodes,
+            eval_freq=eval_freq,
             log_path=str(folder),
-            **kwargs,
+            best_model_save_path=None,
+            deterministic=True,
+            verbose=verbose,
         )
         self.signals = signals
         # np.savez writes here; _KeepEvaluations renames it to evaluations.npz once complete.
@@ -690,7 +702,6 @@ def _run(
                     eval_env,
                     n_eval_episodes=cfg["n_eval_episodes"],
                     eval_freq=max(cfg["eval_freq"] // n_envs, 1),
-                    deterministic=True,
                     verbose=args.verbose,
                     signals=signals,
                     folder=folder,

@@ -119,6 +119,9 @@ def main(argv: list[str] | None = None) -> int:
         except KeyboardInterrupt:
             print("train.py: benchmark interrupted; the run folder is complete", file=sys.stderr)
             return 130
+        except (ValueError, OSError) as exc:  # the run folder is complete all the same
+            print(f"train.py: error: benchmark: {' '.join(str(exc).split())}", file=sys.stderr)
+            return 1
     return 0
 
 

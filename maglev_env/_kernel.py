@@ -44,7 +44,7 @@ try:  # pragma: no cover - depends on the installation
     AVAILABLE = True
 except ImportError:  # pragma: no cover
     AVAILABLE = False
-    prange = range
+    prange = range  # type: ignore[misc]
 
     def njit(*args, **kwargs):  # type: ignore[no-redef]
         def wrap(f):

@@ -22,9 +22,9 @@ import numpy as np
 from .aero import VehicleAerodynamics, aerodynamic_damping_ratios, bridge_modal_wind_forces
 from .bridge import ModalBridge, paper_bridge
 from .coupled import CoupledState, CoupledSystem
-from .roughness import generate_profile
+from .roughness import RoughnessProfile, generate_profile
 from .vehicle import VehicleModel, utm01_model, utm01_modes
-from .wind import node_positions, simulate_wind_field
+from .wind import WindField, node_positions, simulate_wind_field
 
 if TYPE_CHECKING:
     from ._kernel import Packed
@@ -157,8 +157,9 @@ class CrossingEngine:
         # numba itself is imported on the first compiled step.
         self.use_kernel = kernel_available()
         self._packed: Packed | None = None  # the compiled step's constants (_kernel_packed)
-        self.last_profile = None  # fields of the member reset last (for inspection)
-        self.last_wind_field = None
+        # Fields of the member reset last (for inspection).
+        self.last_profile: RoughnessProfile | None = None
+        self.last_wind_field: WindField | None = None
 
     # -- members ----------------------------------------------------------------------------------
 

@@ -31,7 +31,36 @@ starting with ``#`` may hold ``key=value`` entries with the same keys as the JSO
     V1,4.78,0.0,0.0,0.0,0.0,0.0
     ...
 
-Positions are measured from the first sample, which becomes x = 0.
+Positions are measured from the first sample, which becomes x = 0. Files are UTF-8 text (a
+byte-order mark, as spreadsheet programs write, is accepted); values are numbers (``true`` is
+not one); a mode needs a finite frequency of at least ``MIN_FREQUENCY_HZ`` and at least one
+non-zero shape component; two modes with the same frequency and shape are refused (a duplicate
+would count the mode twice), and the deck must be at least ``MIN_DECK_LENGTH_M`` long.
+
+Modal mass check. Shapes in a file marked mass-normalised (the default) must have unit modal
+mass; a file of unit-amplitude shapes (a common FE export) would otherwise pass for a bridge
+thousands of times lighter than it is, and give plausible-looking nonsense. Each mode's
+
+    M_i = int (m (phi_z^2 + phi_y^2) + I_m phi_t^2) dx
+
+is checked against 1:
+
+- with ``mass_per_length_kg_m`` in the file (m, and I_m if given), M_i must lie within
+  ``MODAL_MASS_TOLERANCE`` = [0.5, 2]. The file's m is a mean over the deck; the factor leaves
+  room for a deck mass that varies along the span (a mode concentrated on a part of the deck
+  twice as heavy as the mean has M_i = 2), while shapes in another unit or normalisation are
+  off by orders of magnitude (unit-amplitude shapes of a 25 m beam of 2.3 t/m: M_i = 2.9e4).
+  A mode with a torsional component and no I_m in the file is checked against the upper bound
+  only, m int (phi_z^2 + phi_y^2) dx <= 2, since its torsional share is unknown;
+- without it, each mode implies the uniform deck mass m_i = 1 / int (phi_z^2 + phi_y^2) dx
+  (the deck mass for a mode without torsion, an upper bound of it otherwise), and torsional
+  components the inertia I_i = 1 / int phi_t^2 dx. They must lie in ``DECK_MASS_RANGE_KG_M``
+  = [10, 1e6] kg/m and ``DECK_INERTIA_RANGE_KG_M2_M`` = [0.1, 1e9] kg m^2/m (the upper ends
+  only for modes of one family), which contain every real deck by a wide margin:
+  unit-amplitude shapes imply about 2 / L kg/m, below 10 kg/m for any deck longer than 0.2 m.
+
+Shapes that fail either check are in another normalisation: give ``mass_normalised: false``
+with the deck mass, and the loader normalises them.
 """
 
 from __future__ import annotations
@@ -52,6 +81,32 @@ GRID_POINTS = 2001
 """Samples of the uniform grid on which shapes are held (linear interpolation between them)."""
 
 COMPONENTS = ("vertical", "lateral", "torsional")
+
+MIN_FREQUENCY_HZ = 0.01
+"""Lowest mode frequency accepted (Hz): a 100 s period. The slowest modes of the longest
+suspension bridges are near 0.05 Hz; far lower values are unit errors, and the static deflection
+under the vehicle, which grows as 1 / f^2, would be meaningless."""
+
+MIN_DECK_LENGTH_M = 1.0
+"""Shortest deck a bridge file may describe (m); positions are in metres."""
+
+MODAL_MASS_TOLERANCE = (0.5, 2.0)
+"""Range of the modal mass of a mass-normalised mode against the file's deck mass (module
+docstring)."""
+
+DECK_MASS_RANGE_KG_M = (10.0, 1.0e6)
+"""Deck mass per metre (kg/m) that mass-normalised shapes may imply without a deck mass in the
+file (module docstring)."""
+
+DECK_INERTIA_RANGE_KG_M2_M = (0.1, 1.0e9)
+"""Torsional inertia per metre (kg m^2/m) that mass-normalised torsional shapes may imply
+without one in the file (module docstring)."""
+
+_DENSE_PROJECTION_ELEMENTS = 1 << 22
+"""Largest shapes x nodes product (32 MB of float64) projected with dense hat functions."""
+
+_DUPLICATE_RTOL = 1e-9
+"""Relative tolerance on frequency and shape under which two modes count as one."""
 
 
 class BridgeFileError(ValueError):
@@ -101,8 +156,10 @@ class ModalBridge:
             object.__setattr__(self, comp, arr)
         f = np.asarray(self.frequencies_hz, dtype=float).reshape(-1)
         z = np.asarray(self.damping_ratios, dtype=float).reshape(-1)
-        if f.size != n or not np.all(np.isfinite(f)) or np.any(f <= 0):
-            raise ValueError(f"frequencies_hz must be {n} finite numbers > 0 Hz, got {f}")
+        if f.size != n or not np.all(np.isfinite(f)) or np.any(f < MIN_FREQUENCY_HZ):
+            raise ValueError(
+                f"frequencies_hz must be {n} finite numbers >= {MIN_FREQUENCY_HZ:g} Hz, got {f}"
+            )
         if z.size != n or not np.all(np.isfinite(z)) or np.any((z < 0) | (z >= 1)):
             raise ValueError(f"damping_ratios must be {n} numbers in [0, 1), got {z}")
         if self.main_span_m is not None:
@@ -174,12 +231,38 @@ class ModalBridge:
         about 1e-6 relative for the 25 m wind nodes on the paper's bridge).
         """
         x = self.grid_m
-        nodes = np.asarray(nodes_m, dtype=float)
-        eye = np.eye(nodes.size)
-        # Hat functions sampled on the grid; np.interp holds the end values beyond the nodes.
-        hats = np.stack([np.interp(x, nodes, eye[k]) for k in range(nodes.size)], axis=0)
+        nodes = np.asarray(nodes_m, dtype=float).reshape(-1)
+        k = nodes.size
         shapes = np.stack([getattr(self, c) for c in COMPONENTS], axis=0)  # (3, n, grid)
-        return np.trapezoid(shapes[:, :, None, :] * hats[None, None, :, :], x, axis=-1)
+        if shapes.size * k <= _DENSE_PROJECTION_ELEMENTS:
+            # Every hat sampled on the whole grid: the reference arithmetic, kept where it is
+            # cheap so that ordinary decks give the same results to the last bit.
+            eye = np.eye(k)
+            # np.interp holds the end values beyond the nodes.
+            hats = np.stack([np.interp(x, nodes, eye[i]) for i in range(k)], axis=0)
+            return np.trapezoid(shapes[:, :, None, :] * hats[None, None, :, :], x, axis=-1)
+        from scipy.sparse import csr_matrix  # imported on use: slow to import
+
+        # A long deck has hundreds of thousands of nodes, and grid x nodes hats would take
+        # terabytes; but each grid point lies in one node interval, so only two hats are
+        # non-zero there: a sparse (grid, nodes) matrix. Beyond the end nodes the end hat is
+        # 1, as above. Same integral, to round-off.
+        if k == 1:
+            rows, cols, vals = np.arange(x.size), np.zeros(x.size, dtype=np.intp), np.ones(x.size)
+        else:
+            j = np.clip(np.searchsorted(nodes, x, side="right") - 1, 0, k - 2)
+            frac = np.clip((x - nodes[j]) / (nodes[j + 1] - nodes[j]), 0.0, 1.0)
+            rows = np.concatenate([np.arange(x.size)] * 2)
+            cols = np.concatenate([j, j + 1])
+            vals = np.concatenate([1.0 - frac, frac])
+        sparse_hats = csr_matrix((vals, (rows, cols)), shape=(x.size, k))
+        # Trapezoidal weights of the grid: int f dx = sum_g w_g f(x_g).
+        dx = np.diff(x)
+        weights = np.zeros(x.size)
+        weights[:-1] += 0.5 * dx
+        weights[1:] += 0.5 * dx
+        weighted = (shapes * weights).reshape(-1, x.size)
+        return np.asarray(sparse_hats.T @ weighted.T).T.reshape(3, self.n_modes, k)
 
     def select(self, indices: list[int] | FloatArray) -> ModalBridge:
         """A bridge with a subset of the modes, in the given order."""
@@ -207,23 +290,34 @@ class ModalBridge:
         mass_per_length_kg_m: float | None = None,
         torsional_inertia_kg_m2_per_m: float | None = None,
         n_grid: int = GRID_POINTS,
+        mass_normalised: bool | None = None,
     ) -> ModalBridge:
         """Build from shapes sampled at ``x_m`` (strictly increasing, at least 2 points).
 
         Each mode is a dict with ``name``, ``frequency_hz``, ``damping_ratio`` and any of
         ``vertical``, ``lateral``, ``torsional`` (sample values). Shapes are resampled to a
-        uniform grid by cubic splines (exact at the samples). With ``mass_per_length_kg_m``
-        given they are normalised to unit modal mass; otherwise they must be mass-normalised.
+        uniform grid by cubic splines (exact at the samples). ``mass_normalised`` False
+        normalises them to unit modal mass with ``mass_per_length_kg_m`` (and
+        ``torsional_inertia_kg_m2_per_m`` for torsion); True takes them as mass-normalised and
+        checks their modal mass (module docstring), against ``mass_per_length_kg_m`` when
+        given. None: False when ``mass_per_length_kg_m`` is given, else True.
         """
-        x = np.asarray(x_m, dtype=float).reshape(-1)
+        x = _vector(x_m, "x_m")
         if x.size < 2 or not np.all(np.isfinite(x)) or np.any(np.diff(x) <= 0):
             raise BridgeFileError("x_m must be at least 2 finite, strictly increasing positions")
         if not modes:
             raise BridgeFileError("modes must hold at least one mode")
+        if mass_normalised is None:
+            mass_normalised = mass_per_length_kg_m is None
         from scipy.interpolate import CubicSpline  # imported on use: slow to import
 
         x = x - x[0]
         length = float(x[-1])
+        if length < MIN_DECK_LENGTH_M:
+            raise BridgeFileError(
+                f"x_m spans {length:g} m; a deck must be at least {MIN_DECK_LENGTH_M:g} m long "
+                f"(positions are in metres)"
+            )
         grid = np.linspace(0.0, length, n_grid)
         shapes = {c: np.zeros((len(modes), n_grid)) for c in COMPONENTS}
         names, freqs, damps = [], [], []
@@ -232,15 +326,20 @@ class ModalBridge:
             for key in ("frequency_hz", "damping_ratio"):
                 if key not in mode:
                     raise BridgeFileError(f"mode {label!r}: missing {key}")
-            try:
-                freq = float(mode["frequency_hz"])
-                damp = float(mode["damping_ratio"])
-            except (TypeError, ValueError) as exc:
+            freq = _number(mode["frequency_hz"], f"mode {label!r}: frequency_hz")
+            damp = _number(mode["damping_ratio"], f"mode {label!r}: damping_ratio")
+            if not math.isfinite(freq):
                 raise BridgeFileError(
-                    f"mode {label!r}: frequency_hz and damping_ratio must be numbers"
-                ) from exc
-            if not (math.isfinite(freq) and freq > 0):
+                    f"mode {label!r}: frequency_hz must be a finite number > 0 Hz, got {freq} "
+                    f"(not finite)"
+                )
+            if freq <= 0:
                 raise BridgeFileError(f"mode {label!r}: frequency_hz must be > 0 Hz, got {freq}")
+            if freq < MIN_FREQUENCY_HZ:
+                raise BridgeFileError(
+                    f"mode {label!r}: frequency_hz must be >= {MIN_FREQUENCY_HZ:g} Hz (a 100 s "
+                    f"period), got {freq:g}"
+                )
             if not (math.isfinite(damp) and 0 <= damp < 1):
                 raise BridgeFileError(
                     f"mode {label!r}: damping_ratio must be in [0, 1), got {damp}"
@@ -249,10 +348,7 @@ class ModalBridge:
             if not present:
                 raise BridgeFileError(f"mode {label!r}: needs at least one of {COMPONENTS}")
             for c in present:
-                try:
-                    values = np.asarray(mode[c], dtype=float).reshape(-1)
-                except (TypeError, ValueError) as exc:
-                    raise BridgeFileError(f"mode {label!r}: {c} must be numbers") from exc
+                values = _vector(mode[c], f"mode {label!r}: {c}")
                 if values.size != x.size:
                     raise BridgeFileError(
                         f"mode {label!r}: {c} has {values.size} samples, x_m has {x.size}"
@@ -262,34 +358,45 @@ class ModalBridge:
                 shapes[c][i] = (
                     CubicSpline(x, values)(grid) if x.size >= 4 else np.interp(grid, x, values)
                 )
+                if not np.all(np.isfinite(shapes[c][i])):
+                    raise BridgeFileError(f"mode {label!r}: {c} values are too large")
+            if not any(np.any(shapes[c][i] != 0.0) for c in COMPONENTS):
+                raise BridgeFileError(f"mode {label!r}: every shape component is zero")
             names.append(label)
             freqs.append(freq)
             damps.append(damp)
-        if mass_per_length_kg_m is not None:
-            m = float(mass_per_length_kg_m)
-            if not (math.isfinite(m) and m > 0):
-                raise BridgeFileError(f"mass_per_length_kg_m must be > 0 kg/m, got {m}")
-            i_m = (
-                0.0
-                if torsional_inertia_kg_m2_per_m is None
-                else float(torsional_inertia_kg_m2_per_m)
-            )
-            if np.any(shapes["torsional"] != 0) and not (math.isfinite(i_m) and i_m > 0):
+        m = None if mass_per_length_kg_m is None else float(mass_per_length_kg_m)
+        if m is not None and not (math.isfinite(m) and m > 0):
+            raise BridgeFileError(f"mass_per_length_kg_m must be > 0 kg/m, got {m}")
+        i_m = (
+            None if torsional_inertia_kg_m2_per_m is None else float(torsional_inertia_kg_m2_per_m)
+        )
+        if i_m is not None and not (math.isfinite(i_m) and i_m > 0):
+            raise BridgeFileError(f"torsional_inertia_kg_m2_per_m must be > 0 kg m^2/m, got {i_m}")
+        translation = np.trapezoid(shapes["vertical"] ** 2 + shapes["lateral"] ** 2, grid, axis=1)
+        torsion = np.trapezoid(shapes["torsional"] ** 2, grid, axis=1)
+        for label, t, r in zip(names, translation, torsion, strict=True):
+            if not (math.isfinite(t + r) and t + r > 0):
+                raise BridgeFileError(
+                    f"mode {label!r}: shape values too {'large' if t + r else 'small'} for their "
+                    f"squares to be integrated in floating point"
+                )
+        if mass_normalised:
+            _check_modal_mass(names, translation, torsion, m, i_m)
+        else:
+            if m is None:
+                raise BridgeFileError(
+                    "mass_normalised is false but mass_per_length_kg_m is missing"
+                )
+            if np.any(torsion > 0) and i_m is None:
                 raise BridgeFileError(
                     "torsional_inertia_kg_m2_per_m must be > 0 kg m^2/m to normalise "
                     "torsional shapes"
                 )
-            modal_mass = np.trapezoid(
-                m * shapes["vertical"] ** 2
-                + m * shapes["lateral"] ** 2
-                + i_m * shapes["torsional"] ** 2,
-                grid,
-                axis=1,
-            )
-            if np.any(modal_mass <= 0):
-                raise BridgeFileError("every mode needs a non-zero shape to be normalised")
+            modal_mass = m * translation + (i_m or 0.0) * torsion
             for c in COMPONENTS:
                 shapes[c] /= np.sqrt(modal_mass)[:, None]
+        _check_duplicates(names, np.asarray(freqs), shapes)
         return cls(
             name=name,
             length_m=length,
@@ -318,27 +425,133 @@ class ModalBridge:
         raise BridgeFileError(f"bridge file {str(path)!r}: extension must be .json or .csv")
 
 
-def _normalisation(meta: dict) -> tuple[float | None, float | None]:
+def _number(value: object, what: str) -> float:
+    """A number from a file: JSON numbers or numeric text; not ``true`` (which float() reads
+    as 1) nor null."""
+    if isinstance(value, str):
+        try:
+            return float(value.strip())
+        except ValueError:
+            raise BridgeFileError(f"{what} must be a number, got {value!r}") from None
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+        value, (int, float, np.integer, np.floating)
+    ):
+        raise BridgeFileError(f"{what} must be a number, got {value!r}")
+    return float(value)
+
+
+def _vector(values: object, what: str) -> FloatArray:
+    """A flat list (or 1-D array) of numbers, as floats."""
+    if isinstance(values, np.ndarray):
+        if values.ndim != 1 or not (
+            np.issubdtype(values.dtype, np.floating) or np.issubdtype(values.dtype, np.integer)
+        ):
+            raise BridgeFileError(f"{what} must be a list of numbers")
+        return values.astype(float)
+    if not isinstance(values, (list, tuple)) or not all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) for v in values
+    ):
+        raise BridgeFileError(f"{what} must be a list of numbers")
+    return np.asarray(values, dtype=float)
+
+
+def _check_modal_mass(
+    names: list[str],
+    translation: FloatArray,
+    torsion: FloatArray,
+    m: float | None,
+    i_m: float | None,
+) -> None:
+    """BridgeFileError unless mass-normalised shapes have a plausible modal mass (module
+    docstring); ``translation`` and ``torsion`` are int phi_z^2 + phi_y^2 dx and int phi_t^2 dx
+    per mode."""
+    hint = (
+        "if the shapes are not mass-normalised (e.g. unit amplitude), give mass_normalised: "
+        "false with mass_per_length_kg_m (and torsional_inertia_kg_m2_per_m for torsion)"
+    )
+    lo, hi = MODAL_MASS_TOLERANCE
+    for label, t, r in zip(names, translation, torsion, strict=True):
+        if m is not None:
+            if r > 0 and i_m is None:
+                modal, known = m * t, "at least"  # the torsional share is unknown
+            else:
+                modal, known = m * t + (i_m or 0.0) * r, "is"
+            if modal > hi or (known == "is" and modal < lo):
+                raise BridgeFileError(
+                    f"mode {label!r}: modal mass int m phi^2 + I phi_t^2 dx {known} {modal:.3g} "
+                    f"with mass_per_length_kg_m = {m:g}, a factor {max(modal, 1 / modal):.3g} "
+                    f"from the 1 of mass-normalised shapes (allowed {lo:g} to {hi:g}); {hint}"
+                )
+            continue
+        for value, kind, (low, high), unit, alone in (
+            (t, "deck mass", DECK_MASS_RANGE_KG_M, "kg/m", r == 0),
+            (r, "torsional inertia", DECK_INERTIA_RANGE_KG_M2_M, "kg m^2/m", t == 0),
+        ):
+            if value == 0:
+                continue
+            implied = 1.0 / value
+            if implied < low or (alone and implied > high):
+                factor = low / implied if implied < low else implied / high
+                raise BridgeFileError(
+                    f"mode {label!r}: mass-normalised shapes imply a {kind} of {implied:.3g} "
+                    f"{unit}, a factor {factor:.3g} outside the {low:g} to {high:g} {unit} of "
+                    f"real decks; {hint}"
+                )
+
+
+def _check_duplicates(names: list[str], freqs: FloatArray, shapes: dict[str, FloatArray]) -> None:
+    """BridgeFileError if two modes have the same frequency and shape (up to sign)."""
+    stacked = np.concatenate([shapes[c] for c in COMPONENTS], axis=1)
+    scale = np.abs(stacked).max(axis=1)
+    for i in range(len(names)):
+        close = np.flatnonzero(np.abs(freqs[i + 1 :] - freqs[i]) <= _DUPLICATE_RTOL * freqs[i])
+        for j in close + i + 1:
+            tol = _DUPLICATE_RTOL * max(scale[i], scale[j])
+            for sign in (1.0, -1.0):
+                if np.all(np.abs(stacked[i] - sign * stacked[j]) <= tol):
+                    raise BridgeFileError(
+                        f"modes {names[i]!r} and {names[j]!r} have the same frequency "
+                        f"({freqs[i]:g} Hz) and shape: a duplicate would count the mode twice"
+                    )
+
+
+def _read_text(path: Path) -> str:
+    """The file as UTF-8 text; a byte-order mark (spreadsheet programs write one) is dropped."""
+    try:
+        return path.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise BridgeFileError(
+            f"not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); "
+            f"save it as UTF-8"
+        ) from None
+    except OSError as exc:
+        raise BridgeFileError(f"cannot be read ({exc.strerror or exc})") from None
+
+
+def _normalisation(meta: dict) -> tuple[bool, float | None, float | None]:
+    """(mass_normalised, mass_per_length_kg_m, torsional_inertia_kg_m2_per_m) of a file."""
     normalised = meta.get("mass_normalised", True)
     if isinstance(normalised, str):
-        normalised = normalised.strip().lower() in ("1", "true", "yes")
-    if normalised:
-        return None, None
-    if "mass_per_length_kg_m" not in meta:
+        word = normalised.strip().lower()
+        if word not in ("1", "true", "yes", "0", "false", "no"):
+            raise BridgeFileError(f"mass_normalised must be true or false, got {normalised!r}")
+        normalised = word in ("1", "true", "yes")
+    elif not isinstance(normalised, bool):
+        raise BridgeFileError(f"mass_normalised must be true or false, got {normalised!r}")
+    m = meta.get("mass_per_length_kg_m")
+    i_m = meta.get("torsional_inertia_kg_m2_per_m")
+    if not normalised and m is None:
         raise BridgeFileError("mass_normalised is false but mass_per_length_kg_m is missing")
-    try:
-        m = float(meta["mass_per_length_kg_m"])
-        i_m = meta.get("torsional_inertia_kg_m2_per_m")
-        return m, None if i_m is None else float(i_m)
-    except (TypeError, ValueError) as exc:
-        raise BridgeFileError(
-            "mass_per_length_kg_m and torsional_inertia_kg_m2_per_m must be numbers"
-        ) from exc
+    return (
+        normalised,
+        None if m is None else _number(m, "mass_per_length_kg_m"),
+        None if i_m is None else _number(i_m, "torsional_inertia_kg_m2_per_m"),
+    )
 
 
 def _from_json(path: Path) -> ModalBridge:
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(_read_text(path))
     except json.JSONDecodeError as exc:
         raise BridgeFileError(f"not valid JSON ({exc})") from None
     if not isinstance(data, dict):
@@ -348,19 +561,22 @@ def _from_json(path: Path) -> ModalBridge:
             raise BridgeFileError(f"missing {key}")
     if not isinstance(data["modes"], list) or not all(isinstance(m, dict) for m in data["modes"]):
         raise BridgeFileError("modes must be a list of objects")
-    try:
-        x = np.asarray(data["x_m"], dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise BridgeFileError("x_m must be a list of numbers") from exc
-    m, i_m = _normalisation(data)
-    return ModalBridge.from_samples(str(data.get("name", path.stem)), x, data["modes"], m, i_m)
+    normalised, m, i_m = _normalisation(data)
+    return ModalBridge.from_samples(
+        str(data.get("name", path.stem)),
+        data["x_m"],
+        data["modes"],
+        m,
+        i_m,
+        mass_normalised=normalised,
+    )
 
 
 def _from_csv(path: Path) -> ModalBridge:
     meta: dict[str, str] = {}
     rows: list[str] = []
     line_numbers: list[int] = []  # file line of each kept row, for error messages
-    for number, line in enumerate(path.read_text().splitlines(), start=1):
+    for number, line in enumerate(_read_text(path).splitlines(), start=1):
         stripped = line.strip()
         if stripped.startswith("#"):
             body = stripped.lstrip("#").strip()
@@ -380,6 +596,8 @@ def _from_csv(path: Path) -> ModalBridge:
     components = [c for c in COMPONENTS if c in header]
     if not components:
         raise BridgeFileError(f"needs at least one of the columns {COMPONENTS}")
+    if len(rows) < 2:
+        raise BridgeFileError("no data rows after the header")
     per_mode: dict[str, dict] = {}
     for lineno, raw in zip(line_numbers[1:], reader, strict=False):
         row = {k.strip(): (v or "").strip() for k, v in raw.items() if k is not None}
@@ -389,6 +607,9 @@ def _from_csv(path: Path) -> ModalBridge:
             }
         except (KeyError, ValueError):
             raise BridgeFileError(f"line {lineno}: every value must be a number") from None
+        bad = [k for k, v in values.items() if not math.isfinite(v)]
+        if bad:
+            raise BridgeFileError(f"line {lineno}: {bad[0]} is not finite ({row[bad[0]]!r})")
         mode = per_mode.setdefault(
             row["mode"],
             {
@@ -422,10 +643,15 @@ def _from_csv(path: Path) -> ModalBridge:
             raise BridgeFileError(
                 f"mode {mode['name']!r} is sampled at other positions than the first mode"
             )
-    m, i_m = _normalisation(meta)
-    assert x_ref is not None
+    normalised, m, i_m = _normalisation(meta)
+    assert x_ref is not None  # at least one data row
     return ModalBridge.from_samples(
-        meta.get("name", path.stem), x_ref, list(per_mode.values()), m, i_m
+        meta.get("name", path.stem),
+        x_ref,
+        list(per_mode.values()),
+        m,
+        i_m,
+        mass_normalised=normalised,
     )
 
 

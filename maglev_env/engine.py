@@ -22,6 +22,7 @@ import numpy as np
 from .aero import VehicleAerodynamics, aerodynamic_damping_ratios, bridge_modal_wind_forces
 from .bridge import ModalBridge, paper_bridge
 from .coupled import CoupledState, CoupledSystem
+from .params import check_speed_kmh
 from .roughness import RoughnessProfile, generate_profile
 from .vehicle import VehicleModel, utm01_model, utm01_modes
 from .wind import WindField, node_positions, simulate_wind_field
@@ -30,9 +31,6 @@ if TYPE_CHECKING:
     from ._kernel import Packed
 
 FloatArray = np.ndarray
-
-MAX_SPEED_KMH = 200.0
-"""Upper end of the supported vehicle speed range (km/h)."""
 
 
 def kernel_available() -> bool:
@@ -73,8 +71,7 @@ def validate_member(
     speed_kmh: float, wind_speed: float, load: float, max_wind_speed: float
 ) -> None:
     """ValueError naming the first out-of-range scenario value."""
-    if not (math.isfinite(speed_kmh) and 0.0 < speed_kmh <= MAX_SPEED_KMH):
-        raise ValueError(f"speed_kmh must be in (0, {MAX_SPEED_KMH:g}] km/h, got {speed_kmh!r}")
+    check_speed_kmh(speed_kmh)
     if not (math.isfinite(wind_speed) and 0.0 <= wind_speed <= max_wind_speed):
         raise ValueError(f"wind_speed must be in [0, {max_wind_speed:g}] m/s, got {wind_speed!r}")
     if not (math.isfinite(load) and 0.0 <= load <= 1.0):

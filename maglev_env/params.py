@@ -25,6 +25,33 @@ LOADED_PAYLOAD_KG = 9000.0
 UTM01_SWAY_FREQUENCY_HZ = 2.30
 """Transverse fundamental frequency of the vehicle alone stated in the paper (section 4.1)."""
 
+MIN_SPEED_KMH = 1.0
+"""Lower end of the supported vehicle speed range (km/h). Slower crossings of the default route
+take over 1.5 million physics steps and hundreds of MB of wind field per crossing."""
+
+MAX_SPEED_KMH = 200.0
+"""Upper end of the supported vehicle speed range (km/h)."""
+
+
+def is_number(value: object) -> bool:
+    """A real number: Python int or float or a numpy integer or floating scalar, not a bool
+    (True would read as 1) and not a string (which would be iterated or parsed)."""
+    if isinstance(value, (bool, np.bool_)):
+        return False
+    return isinstance(value, (int, float, np.integer, np.floating))
+
+
+def check_speed_kmh(value: object, name: str = "speed_kmh") -> float:
+    """The vehicle speed as a float; ValueError unless a number in
+    [MIN_SPEED_KMH, MAX_SPEED_KMH] km/h. The one check of every path (task, reset options,
+    simulate, command line, engine)."""
+    speed = float(value) if is_number(value) else math.nan  # type: ignore[arg-type]
+    if not (math.isfinite(speed) and MIN_SPEED_KMH <= speed <= MAX_SPEED_KMH):
+        raise ValueError(
+            f"{name} must be a number in [{MIN_SPEED_KMH:g}, {MAX_SPEED_KMH:g}] km/h, got {value!r}"
+        )
+    return speed
+
 
 def _require(condition: bool, name: str, allowed: str, value: object) -> None:
     if not condition:

@@ -26,10 +26,19 @@ import numpy as np
 
 from .bridge import ModalBridge
 from .coupled import CoupledState
-from .engine import MAX_SPEED_KMH, CrossingEngine, check_time_step, max_time_step
+from .engine import CrossingEngine, check_time_step, max_time_step
 from .fileio import atomic_path
 from .metrics import ride_summary
-from .params import DeckParams, PaperBridgeParams, VehicleAeroParams, VehicleParams
+from .params import (
+    MAX_SPEED_KMH,
+    MIN_SPEED_KMH,
+    DeckParams,
+    PaperBridgeParams,
+    VehicleAeroParams,
+    VehicleParams,
+    check_speed_kmh,
+    is_number,
+)
 from .roughness import RoughnessParams
 from .vehicle import HEAVE, SWAY, VehicleModel
 from .wind import WindParams
@@ -53,6 +62,7 @@ RIDE_KEYS = (
 __all__ = [
     "CASES",
     "MAX_SPEED_KMH",
+    "MIN_SPEED_KMH",
     "Crossing",
     "CrossingResult",
     "Scenario",
@@ -77,6 +87,10 @@ class SimulationConfig:
             Eq. 4c does not: default False).
         min_steps_per_period: accuracy guard for dt (Newmark period error (w dt)^2/12: 3.3 % at
             10 steps per period).
+        max_steps: most physics steps of one crossing (route length / speed / dt_s), checked
+            before anything is allocated: a passive crossing records some 150 numbers per step
+            (about 2.4 GB at the default 2,000,000, which covers the default route at 1 km/h).
+            Raise it for longer routes, slower crossings or smaller steps.
         vehicle, vehicle_aero, deck, bridge, wind, roughness: component parameters.
     """
 
@@ -85,6 +99,7 @@ class SimulationConfig:
     exit_m: float = 100.0
     include_irregularity_rate: bool = False
     min_steps_per_period: int = 10
+    max_steps: int = 2_000_000
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     vehicle_aero: VehicleAeroParams = field(default_factory=VehicleAeroParams)
     deck: DeckParams = field(default_factory=DeckParams)
@@ -93,16 +108,26 @@ class SimulationConfig:
     roughness: RoughnessParams = field(default_factory=RoughnessParams)
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.dt_s) and self.dt_s > 0):
+        if not (is_number(self.dt_s) and math.isfinite(self.dt_s) and self.dt_s > 0):
             raise ValueError(f"dt_s must be a finite number > 0 s, got {self.dt_s!r}")
         for name in ("approach_m", "exit_m"):
             value = getattr(self, name)
-            if not (math.isfinite(value) and 10.0 <= value <= 5000.0):
+            if not (is_number(value) and math.isfinite(value) and 10.0 <= value <= 5000.0):
                 raise ValueError(f"{name} must be in [10, 5000] m, got {value!r}")
-        if not (isinstance(self.min_steps_per_period, int) and self.min_steps_per_period >= 2):
-            raise ValueError(
-                f"min_steps_per_period must be an integer >= 2, got {self.min_steps_per_period!r}"
-            )
+        for name, low in (("min_steps_per_period", 2), ("max_steps", 1)):
+            value = getattr(self, name)
+            if not (is_number(value) and float(value).is_integer() and value >= low):
+                raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+
+
+def check_steps(steps: int, config: SimulationConfig, speed_kmh: float) -> None:
+    """ValueError unless a crossing of ``steps`` physics steps fits ``config.max_steps``."""
+    if steps > config.max_steps:
+        raise ValueError(
+            f"a crossing at {speed_kmh:g} km/h with dt_s = {config.dt_s:g} s takes {steps:,} "
+            f"physics steps, more than max_steps = {config.max_steps:,} "
+            f"(SimulationConfig.max_steps; raise it, or use a larger speed or step)"
+        )
 
 
 @dataclass(frozen=True)
@@ -111,7 +136,7 @@ class Scenario:
 
     Attributes:
         case: one of ``CASES``.
-        speed_kmh: vehicle speed (km/h), in (0, 200].
+        speed_kmh: vehicle speed (km/h), in [MIN_SPEED_KMH, MAX_SPEED_KMH] = [1, 200].
         wind_speed: mean wind speed at deck height (m/s), in [0, wind.max_mean_speed_m_s];
             ignored (taken as 0) in the cases without wind.
         seed: seed of the roughness and wind samples (integer >= 0).
@@ -125,16 +150,15 @@ class Scenario:
     def __post_init__(self) -> None:
         if self.case not in CASES:
             raise ValueError(f"case must be one of {', '.join(CASES)}, got {self.case!r}")
-        if not (math.isfinite(self.speed_kmh) and 0.0 < self.speed_kmh <= MAX_SPEED_KMH):
-            raise ValueError(
-                f"speed_kmh must be in (0, {MAX_SPEED_KMH:g}] km/h, got {self.speed_kmh!r}"
-            )
-        if not math.isfinite(self.wind_speed) or self.wind_speed < 0:
-            raise ValueError(
-                f"wind_speed must be a finite number >= 0 m/s, got {self.wind_speed!r}"
-            )
-        if not (isinstance(self.seed, int) and self.seed >= 0):
-            raise ValueError(f"seed must be an integer >= 0, got {self.seed!r}")
+        object.__setattr__(self, "speed_kmh", check_speed_kmh(self.speed_kmh))
+        wind = self.wind_speed
+        if not (is_number(wind) and math.isfinite(wind) and wind >= 0):
+            raise ValueError(f"wind_speed must be a finite number >= 0 m/s, got {wind!r}")
+        object.__setattr__(self, "wind_speed", float(wind))
+        seed = self.seed
+        if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0):
+            raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+        object.__setattr__(self, "seed", int(seed))
 
     @property
     def on_bridge(self) -> bool:
@@ -231,13 +255,19 @@ class CrossingResult:
             quarter = float(np.max(np.abs(self.bridge_quarter_disp)))
             out["bridge_midspan_disp_max"] = mid
             out["bridge_quarter_disp_max"] = quarter
-            out["dmf_midspan"] = mid / self.static_midspan_disp_max
-            out["dmf_quarter"] = quarter / self.static_quarter_disp_max
+            # Undefined (None) where the vehicle weight deflects the point by nothing: a
+            # bridge without vertical or torsional modes, or a deck no magnet reaches.
+            out["dmf_midspan"] = _ratio(mid, self.static_midspan_disp_max)
+            out["dmf_quarter"] = _ratio(quarter, self.static_quarter_disp_max)
         return out
 
 
 def _rms(x: FloatArray) -> float:
     return float(np.sqrt(np.mean(np.square(x))))
+
+
+def _ratio(value: float, reference: float) -> float | None:
+    return value / reference if math.isfinite(reference) and reference > 0.0 else None
 
 
 class Crossing:
@@ -261,6 +291,8 @@ class Crossing:
         self.scenario = scenario
         self.config = cfg = config or SimulationConfig()
         self.engine = CrossingEngine(cfg, scenario.on_bridge, 1, bridge)
+        # Before the fields and records are allocated for a crossing that could not fit.
+        check_steps(self.engine.crossing_steps(scenario.speed_kmh), cfg, scenario.speed_kmh)
         self.engine.reset_member(
             0,
             scenario.speed_kmh,

@@ -23,11 +23,13 @@ import pytest
 from scipy.integrate import simpson, solve_ivp
 from scipy.special import j0, j1, y0, y1
 
+from maglev_env import bridge as bridge_module
 from maglev_env.aero import aerodynamic_damping_ratios, flat_plate_derivatives, theodorsen
 from maglev_env.bridge import BridgeFileError, ModalBridge, paper_bridge
 from maglev_env.coupled import CoupledSystem
 from maglev_env.newmark import NewmarkCoefficients, NewmarkIntegrator
 from maglev_env.params import DeckParams, PaperBridgeParams
+from maglev_env.simulate import Scenario, SimulationConfig, simulate
 from maglev_env.vehicle import sprung_mass_model
 
 FloatArray = np.ndarray
@@ -204,7 +206,8 @@ def _nan_at(data: dict, key: str, mode: int | None = None) -> None:
 
 
 _CSV_HEADER = "mode,frequency_hz,damping_ratio,x_m,vertical\n"
-_CSV_ROWS = "V1,4.78,0.0,0.0,0.0\nV1,4.78,0.0,12.5,1.0\nV1,4.78,0.0,25.0,0.0\n"
+# Mass-normalised: the triangle's int phi^2 dx = 8.3e-4 implies a deck of 1.2 t/m.
+_CSV_ROWS = "V1,4.78,0.0,0.0,0.0\nV1,4.78,0.0,12.5,1.0e-2\nV1,4.78,0.0,25.0,0.0\n"
 
 MALFORMED: list[tuple[str, Callable[[Path], Path], str]] = [
     ("missing file", lambda p: p / "absent.json", r"does not exist"),
@@ -756,3 +759,291 @@ def test_aerodynamic_damping_by_hand() -> None:
     np.testing.assert_array_equal(aerodynamic_damping_ratios(bridge, deck, 0.0, rho), 0.0)
     off = DeckParams(aerodynamic_damping=False)
     np.testing.assert_array_equal(aerodynamic_damping_ratios(bridge, off, speed, rho), 0.0)
+
+
+# --- 7. bridge files that would give wrong results or crash later ------------------------------
+
+SHORT_ROUTE = SimulationConfig(approach_m=10.0, exit_m=10.0)
+
+
+def _unit_amplitude(data: dict) -> dict:
+    """The beam file with shapes of unit amplitude (a common FE export) in place of the
+    mass-normalised ones."""
+    peak = math.sqrt(2.0 / (MU_KG_M * SPAN_M))
+    for mode in data["modes"]:
+        mode["vertical"] = (np.asarray(mode["vertical"]) / peak).tolist()
+    return data
+
+
+def _load_json(tmp_path: Path, data: object, name: str = "bridge.json") -> ModalBridge:
+    return ModalBridge.from_file(write_json(tmp_path / name, data))
+
+
+def _load_text(tmp_path: Path, name: str, text: str | bytes) -> ModalBridge:
+    path = tmp_path / name
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(text, encoding="utf-8")
+    return ModalBridge.from_file(path)
+
+
+@pytest.mark.parametrize("fmt", ["json", "csv"])
+def test_unit_amplitude_shapes_marked_normalised_are_refused(tmp_path: Path, fmt: str) -> None:
+    # Without the deck mass the shapes imply a deck of 2 / L = 0.08 kg/m.
+    data = _unit_amplitude(beam_file_data(2, normalised=True, n_samples=51))
+    if fmt == "json":
+        path = write_json(tmp_path / "b.json", data)
+    else:
+        lines = ["mode,frequency_hz,damping_ratio,x_m,vertical"]
+        for mode in data["modes"]:
+            for x, z in zip(data["x_m"], mode["vertical"], strict=True):
+                lines.append(f"{mode['name']},{mode['frequency_hz']!r},0.0,{x!r},{z!r}")
+        path = tmp_path / "b.csv"
+        path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(BridgeFileError) as info:
+        ModalBridge.from_file(path)
+    message = str(info.value)
+    assert "mode 'V1'" in message and "deck mass of 0.08 kg/m" in message
+    assert "factor 125" in message and "mass_normalised: false" in message
+    assert str(path) in message and "\n" not in message
+
+
+def test_modal_mass_is_checked_against_the_deck_mass_in_the_file(tmp_path: Path) -> None:
+    data = _unit_amplitude(beam_file_data(2, normalised=True, n_samples=51))
+    data["mass_per_length_kg_m"] = MU_KG_M  # mass_normalised left at its default, true
+    with pytest.raises(
+        BridgeFileError,
+        match=r"mode 'V1': modal mass .* is 2\.88e\+04 .*"
+        r"a factor 2\.88e\+04 .*allowed 0\.5 to 2.*mass_normalised: false",
+    ):
+        _load_json(tmp_path, data)
+    # The same file marked as it is loads, normalised by the loader.
+    data["mass_normalised"] = False
+    bridge = _load_json(tmp_path, data)
+    modal_mass = np.trapezoid(MU_KG_M * bridge.vertical**2, bridge.grid_m, axis=1)
+    np.testing.assert_allclose(modal_mass, 1.0, rtol=1e-12)
+
+
+@pytest.mark.parametrize(("scale", "ok"), [(0.75, True), (1.0, True), (1.35, True), (1.5, False)])
+def test_modal_mass_tolerance_is_half_to_twice(tmp_path: Path, scale: float, ok: bool) -> None:
+    # Shapes scaled by s have modal mass s^2: 0.56, 1, 1.82 pass; 2.25 is refused.
+    data = beam_file_data(1, normalised=True, n_samples=51)
+    data["mass_per_length_kg_m"] = MU_KG_M
+    data["modes"][0]["vertical"] = (scale * np.asarray(data["modes"][0]["vertical"])).tolist()
+    if ok:
+        assert _load_json(tmp_path, data).n_modes == 1
+    else:
+        with pytest.raises(BridgeFileError, match=r"factor 2\.25"):
+            _load_json(tmp_path, data)
+
+
+def test_torsional_shapes_without_inertia_are_checked_against_their_upper_bound(
+    tmp_path: Path,
+) -> None:
+    x = np.linspace(0.0, SPAN_M, 51)
+    sine = np.sin(np.pi * x / SPAN_M)
+    i_m = 7.0e4
+    torsion = (sine * math.sqrt(2.0 / (i_m * SPAN_M))).tolist()
+    mode = {"name": "T1", "frequency_hz": 2.0, "damping_ratio": 0.01, "torsional": torsion}
+    data = {"x_m": x.tolist(), "modes": [mode], "mass_per_length_kg_m": MU_KG_M}
+    assert _load_json(tmp_path, data).n_modes == 1  # torsion alone: its mass is unknown
+    mode["vertical"] = (3.0 * sine * math.sqrt(2.0 / (MU_KG_M * SPAN_M))).tolist()
+    with pytest.raises(BridgeFileError, match=r"mode 'T1': modal mass .* at least 9"):
+        _load_json(tmp_path, data)
+    data["torsional_inertia_kg_m2_per_m"] = i_m  # 9 + 1: refused as well, now exactly
+    with pytest.raises(BridgeFileError, match=r"mode 'T1': modal mass .* is 10 "):
+        _load_json(tmp_path, data)
+
+
+def test_implied_torsional_inertia_is_checked(tmp_path: Path) -> None:
+    x = np.linspace(0.0, SPAN_M, 51)
+    mode = {
+        "name": "T1",
+        "frequency_hz": 2.0,
+        "damping_ratio": 0.01,
+        "torsional": np.sin(np.pi * x / SPAN_M).tolist(),  # unit amplitude
+    }
+    with pytest.raises(BridgeFileError, match=r"mode 'T1': .* torsional inertia of 0\.08 kg m"):
+        _load_json(tmp_path, {"x_m": x.tolist(), "modes": [mode]})
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_duplicate_modes_are_refused(tmp_path: Path, sign: float) -> None:
+    data = beam_file_data(2, normalised=True, n_samples=21)
+    copy = dict(data["modes"][0], name="V1 again")
+    copy["vertical"] = (sign * np.asarray(copy["vertical"])).tolist()
+    data["modes"].append(copy)
+    with pytest.raises(BridgeFileError, match=r"modes 'V1' and 'V1 again' have the same frequency"):
+        _load_json(tmp_path, data)
+
+
+def test_modes_of_one_frequency_and_different_shapes_load(tmp_path: Path) -> None:
+    # A vertical and a lateral mode may coincide in frequency.
+    data = beam_file_data(1, normalised=True, n_samples=21)
+    lateral = dict(data["modes"][0], name="L1")
+    lateral["lateral"] = lateral.pop("vertical")
+    data["modes"].append(lateral)
+    assert _load_json(tmp_path, data).n_modes == 2
+
+
+@pytest.mark.parametrize(
+    ("edit", "problem"),
+    [
+        (
+            lambda d: _set(d, "frequency_hz", True, mode=0),
+            r"frequency_hz must be a number, got True",
+        ),
+        (lambda d: _set(d, "damping_ratio", False, mode=1), r"damping_ratio must be a number"),
+        (
+            lambda d: _set(d, "frequency_hz", None, mode=0),
+            r"frequency_hz must be a number, got None",
+        ),
+        (lambda d: _set(d, "frequency_hz", [4.78], mode=0), r"frequency_hz must be a number"),
+        (lambda d: d["modes"][0]["vertical"].__setitem__(3, True), r"vertical must be a list of"),
+        (lambda d: _set(d, "x_m", [[0.0, 1.0]]), r"x_m must be a list of numbers"),
+        (lambda d: _set(d, "mass_normalised", "maybe"), r"mass_normalised must be true or false"),
+        (lambda d: _set(d, "mass_normalised", 0), r"mass_normalised must be true or false"),
+        (lambda d: _set(d, "mass_per_length_kg_m", True), r"mass_per_length_kg_m must be a num"),
+    ],
+    ids=[
+        "frequency true",
+        "damping false",
+        "frequency null",
+        "frequency list",
+        "shape true",
+        "nested x",
+        "flag maybe",
+        "flag 0",
+        "mass true",
+    ],
+)
+def test_non_numbers_are_refused(
+    tmp_path: Path, edit: Callable[[dict], None], problem: str
+) -> None:
+    data = _valid_json()
+    edit(data)
+    with pytest.raises(BridgeFileError, match=problem):
+        _load_json(tmp_path, data)
+
+
+@pytest.mark.parametrize("normalised", [True, False])
+def test_all_zero_shape_is_refused(tmp_path: Path, normalised: bool) -> None:
+    data = beam_file_data(2, normalised=normalised, n_samples=11)
+    data["modes"][1]["vertical"] = [0.0] * 11
+    with pytest.raises(BridgeFileError, match=r"mode 'V2': every shape component is zero"):
+        _load_json(tmp_path, data)
+
+
+def test_lateral_only_bridge_runs_and_has_no_dmf(tmp_path: Path) -> None:
+    data = beam_file_data(2, normalised=True, n_samples=51)
+    for mode in data["modes"]:
+        mode["lateral"] = mode.pop("vertical")
+    bridge = _load_json(tmp_path, data)
+    summary = simulate(Scenario(case="bridge", speed_kmh=150.0), SHORT_ROUTE, bridge).summary()
+    # Nothing deflects the deck vertically under the vehicle weight: no DMF, no division by 0.
+    assert summary["dmf_midspan"] is None and summary["dmf_quarter"] is None
+    assert summary["bridge_midspan_disp_max"] == 0.0
+    assert math.isfinite(float(summary["cabin_vertical_acc_rms"]))
+
+
+def test_micrometre_deck_is_refused_and_a_deck_no_magnet_reaches_has_no_dmf(
+    tmp_path: Path,
+) -> None:
+    data = beam_file_data(1, normalised=True, n_samples=11)
+    data["x_m"] = (np.asarray(data["x_m"]) * 1e-6 / SPAN_M).tolist()
+    with pytest.raises(BridgeFileError, match=r"x_m spans 1e-06 m; a deck must be at least 1 m"):
+        _load_json(tmp_path, data)
+    # Built directly, such a deck lies between two steps of every magnet.
+    grid = np.linspace(0.0, 1e-6, 11)
+    tiny = ModalBridge(
+        name="tiny",
+        length_m=1e-6,
+        vertical=np.sin(np.pi * grid / 1e-6)[None, :],
+        lateral=np.zeros((1, 11)),
+        torsional=np.zeros((1, 11)),
+        frequencies_hz=np.array([5.0]),
+        damping_ratios=np.array([0.01]),
+        mode_names=("V1",),
+    )
+    summary = simulate(Scenario(case="bridge", speed_kmh=150.0), SHORT_ROUTE, tiny).summary()
+    assert summary["dmf_midspan"] is None
+
+
+def test_header_only_csv_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(BridgeFileError, match=r"no data rows after the header"):
+        _load_text(tmp_path, "b.csv", "# mass_normalised=true\n" + _CSV_HEADER)
+
+
+@pytest.mark.parametrize("name", ["b.csv", "b.json"])
+def test_non_utf8_file_is_refused(tmp_path: Path, name: str) -> None:
+    text = _CSV_HEADER + _CSV_ROWS if name.endswith(".csv") else json.dumps(_valid_json())
+    latin1 = ("# name=Pont de l'\u00cele\n" + text).encode("latin-1")
+    with pytest.raises(BridgeFileError, match=r"not UTF-8 text \(byte 0xce at offset \d+\)"):
+        _load_text(tmp_path, name, latin1)
+
+
+@pytest.mark.parametrize("name", ["b.csv", "b.json"])
+def test_utf8_byte_order_mark_is_accepted(tmp_path: Path, name: str) -> None:
+    text = _CSV_HEADER + _CSV_ROWS if name.endswith(".csv") else json.dumps(_valid_json())
+    plain = _load_text(tmp_path, name, text)
+    marked = _load_text(tmp_path, "marked" + name[1:], b"\xef\xbb\xbf" + text.encode())
+    np.testing.assert_array_equal(marked.vertical, plain.vertical)
+    assert marked.mode_names == plain.mode_names
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
+def test_non_finite_frequency_is_reported_as_such(tmp_path: Path, value: str) -> None:
+    rows = _CSV_ROWS.replace("4.78", value)
+    with pytest.raises(BridgeFileError, match=rf"line 2: frequency_hz is not finite \('{value}'\)"):
+        _load_text(tmp_path, "b.csv", _CSV_HEADER + rows)
+    data = _valid_json()
+    data["modes"][0]["frequency_hz"] = float(value)
+    with pytest.raises(BridgeFileError, match=r"mode 'V1': frequency_hz .* \(not finite\)"):
+        _load_json(tmp_path, data)
+
+
+def test_far_too_low_frequency_is_refused(tmp_path: Path) -> None:
+    data = _valid_json()
+    data["modes"][0]["frequency_hz"] = 1e-9
+    with pytest.raises(BridgeFileError, match=r"mode 'V1': frequency_hz must be >= 0\.01 Hz"):
+        _load_json(tmp_path, data)
+
+
+def _dense_projection(bridge: ModalBridge, nodes: FloatArray) -> FloatArray:
+    """The projection with every hat function sampled on the whole grid."""
+    x = bridge.grid_m
+    eye = np.eye(nodes.size)
+    hats = np.stack([np.interp(x, nodes, eye[k]) for k in range(nodes.size)], axis=0)
+    shapes = np.stack([bridge.vertical, bridge.lateral, bridge.torsional], axis=0)
+    return np.trapezoid(shapes[:, :, None, :] * hats[None, None, :, :], x, axis=-1)
+
+
+@pytest.mark.parametrize(
+    "nodes",
+    [np.arange(-125.0, 800.0, 25.0), np.array([330.0]), np.array([10.0, 300.0, 500.5])],
+    ids=["route nodes", "one node", "uneven nodes inside the deck"],
+)
+def test_nodal_projection_equals_the_dense_hat_integral(
+    nodes: FloatArray, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    bridge = paper_bridge()
+    dense = _dense_projection(bridge, nodes)
+    np.testing.assert_array_equal(bridge.nodal_projection(nodes), dense)  # the dense path
+    # The sparse path of long decks, forced here: the same integral to round-off.
+    monkeypatch.setattr(bridge_module, "_DENSE_PROJECTION_ELEMENTS", 0)
+    np.testing.assert_allclose(
+        bridge.nodal_projection(nodes), dense, rtol=0, atol=1e-14 * np.abs(dense).max()
+    )
+
+
+def test_nodal_projection_of_a_very_long_deck_stays_small() -> None:
+    # 1e7 m at the 25 m node spacing: 400,000 nodes; grid x nodes would be 6 TB of hats.
+    bridge = paper_bridge(PaperBridgeParams(side_span_m=1e6, main_span_m=8e6))
+    nodes = np.arange(0.0, bridge.length_m + 25.0, 25.0)
+    projection = bridge.nodal_projection(nodes)
+    assert projection.shape == (3, 6, nodes.size)
+    # A uniform load of 1 N/m projects on the integral of each shape.
+    np.testing.assert_allclose(
+        projection.sum(axis=-1)[0, 0], np.trapezoid(bridge.vertical[0], bridge.grid_m), rtol=1e-9
+    )

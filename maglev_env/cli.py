@@ -23,9 +23,9 @@ from pathlib import Path
 
 from .bridge import BridgeFileError, ModalBridge, paper_bridge
 from .fileio import check_writable
-from .params import UTM01
+from .params import MAX_SPEED_KMH, MIN_SPEED_KMH, UTM01, check_speed_kmh
 from .reproduce import ReproductionGrid, check_output_dir, load_limit_curve, reproduce
-from .simulate import CASES, MAX_SPEED_KMH, Crossing, Scenario, SimulationConfig, save_result
+from .simulate import CASES, Crossing, Scenario, SimulationConfig, save_result
 from .vehicle import utm01_modes
 
 
@@ -89,7 +89,7 @@ def _build_parser() -> _Parser:
         "--speed-kmh",
         type=_float,
         default=100.0,
-        help=f"vehicle speed in km/h, (0, {MAX_SPEED_KMH:g}] (default 100)",
+        help=f"vehicle speed in km/h, [{MIN_SPEED_KMH:g}, {MAX_SPEED_KMH:g}] (default 100)",
     )
     sim.add_argument(
         "--wind-speed",
@@ -101,6 +101,13 @@ def _build_parser() -> _Parser:
     sim.add_argument("--seed", type=int, default=0, help="roughness and wind seed (default 0)")
     sim.add_argument(
         "--dt", type=_float, default=None, help="physics time step in s (default 0.002)"
+    )
+    sim.add_argument(
+        "--max-steps",
+        type=int,
+        default=None,
+        help=f"most physics steps of the crossing (default "
+        f"{SimulationConfig.max_steps:,}); a longer crossing is refused before it starts",
     )
     sim.add_argument(
         "--load",
@@ -198,11 +205,16 @@ def _cmd_modes(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    if args.speed_kmh <= 0 or args.speed_kmh > MAX_SPEED_KMH:
-        raise UsageError(
-            f"--speed-kmh must be in (0, {MAX_SPEED_KMH:g}] km/h, got {args.speed_kmh:g}"
-        )
+    try:
+        check_speed_kmh(args.speed_kmh, "--speed-kmh")
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     config = SimulationConfig(vehicle=_vehicle(args.load))
+    if args.max_steps is not None:
+        try:
+            config = replace(config, max_steps=args.max_steps)
+        except ValueError as exc:
+            raise UsageError(f"--{str(exc).replace('_', '-', 1)}") from None
     if not 0.0 <= args.wind_speed <= config.wind.max_mean_speed_m_s:
         raise UsageError(
             f"--wind-speed must be in [0, {config.wind.max_mean_speed_m_s:g}] m/s, "
@@ -241,6 +253,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         message = str(exc)
         if message.startswith("dt must"):
             message = "--" + message
+        elif "max_steps" in message:
+            message += "; pass --max-steps"
         raise UsageError(message) from None
     start = time.perf_counter()
     result = crossing.run()

@@ -142,6 +142,11 @@ class RoughnessParams:
             independent one per rail.
         amplitude_scale: factor on the elevation (the variance scales with its square), >= 0;
             0 disables roughness.
+        max_field_points: most samples per rail of the synthesis (its FFT length: the route
+            length, or four longest wavelengths, over dx_m), checked before anything is
+            allocated; the profile and its slope take 16 bytes per sample per rail, the FFT
+            work about as much again. The default 10,000,000 covers 250 km at the default
+            dx_m; raise it for longer routes or a finer step.
     """
 
     psd: GuidewayPSD = field(default_factory=FRAGuidewayPSD)
@@ -150,6 +155,7 @@ class RoughnessParams:
     dx_m: float = 0.025
     rails_share_profile: bool = True
     amplitude_scale: float = 1.0
+    max_field_points: int = 10_000_000
 
     def __post_init__(self) -> None:
         if not callable(self.psd):
@@ -175,6 +181,9 @@ class RoughnessParams:
             raise ValueError(
                 f"amplitude_scale must be a finite number >= 0, got {self.amplitude_scale!r}"
             )
+        points = self.max_field_points
+        if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < 2:
+            raise ValueError(f"max_field_points must be an integer >= 2, got {points!r}")
         # A bad PSD fails here rather than deep inside the synthesis.
         probe = np.geomspace(self.omega_min, self.omega_max, 16)
         values = np.asarray(self.psd(probe), dtype=np.float64)
@@ -369,6 +378,29 @@ def _bin_variances(
     return k, (hi - lo) / 6.0 * (s_lo + 4.0 * s_mid + s_hi)
 
 
+def _grid_sizes(params: RoughnessParams, x_start: float, x_end: float) -> tuple[int, int]:
+    """Samples of the profile over [x_start, x_end] and of the synthesis (at least four longest
+    wavelengths)."""
+    dx = params.dx_m
+    # The small offset keeps an exact multiple of dx from adding a grid point through rounding.
+    nx = int(np.ceil((x_end - x_start) / dx - _RANGE_TOLERANCE_STEPS)) + 1
+    n_min_period = int(np.ceil(_MIN_PERIODS_OF_LONGEST_WAVE * params.wavelength_max_m / dx))
+    return nx, max(nx, n_min_period)
+
+
+def check_profile_size(params: RoughnessParams, x_start: float, x_end: float) -> None:
+    """ValueError if the profile :func:`generate_profile` would draw over [x_start, x_end]
+    exceeds ``params.max_field_points`` samples per rail."""
+    _, n_points = _grid_sizes(params, x_start, x_end)
+    if n_points > params.max_field_points:
+        raise ValueError(
+            f"a roughness profile over {x_end - x_start:.6g} m (longest wavelength "
+            f"{params.wavelength_max_m:g} m) at dx_m = {params.dx_m:g} m needs {n_points:,} "
+            f"samples per rail, more than max_field_points = {params.max_field_points:,} "
+            f"(RoughnessParams.max_field_points; raise it, or shorten the route)"
+        )
+
+
 def generate_profile(
     params: RoughnessParams, x_start: float, x_end: float, rng: np.random.Generator
 ) -> RoughnessProfile:
@@ -390,10 +422,9 @@ def generate_profile(
             f"x_end must be finite and > x_start = {x_start!r} m, got x_end = {x_end!r}"
         )
     dx = params.dx_m
-    # The small offset keeps an exact multiple of dx from adding a grid point through rounding.
-    nx = int(np.ceil((x_end - x_start) / dx - _RANGE_TOLERANCE_STEPS)) + 1
-    n_min_period = int(np.ceil(_MIN_PERIODS_OF_LONGEST_WAVE * params.wavelength_max_m / dx))
-    n_fft = fft.next_fast_len(max(nx, n_min_period), real=True)
+    nx, n_points = _grid_sizes(params, x_start, x_end)
+    check_profile_size(params, x_start, x_end)
+    n_fft = fft.next_fast_len(n_points, real=True)
     d_omega = 2.0 * np.pi / (n_fft * dx)
 
     k, variances = _bin_variances(params.psd, params.omega_min, params.omega_max, d_omega)

@@ -78,16 +78,24 @@ BRIDGE_VEL = (0.1, 3.0)  # m/s
 
 
 def _as_range(name: str, value: Range, low: float, high: float, unit: str) -> tuple[float, float]:
-    if isinstance(value, (int, float)):
-        pair = (float(value), float(value))
+    from .params import is_number
+
+    # Numbers (numpy scalars included) and (low, high) pairs of numbers only: a string would
+    # be iterated ("12" as the range (1, 2)) and True read as 1.
+    if is_number(value):
+        pair = (float(value), float(value))  # type: ignore[arg-type]
+    elif (
+        isinstance(value, (tuple, list, np.ndarray))
+        and np.ndim(value) == 1
+        and len(value) == 2
+        and all(is_number(v) for v in value)
+    ):
+        pair = (float(value[0]), float(value[1]))
     else:
-        try:
-            lo, hi = value  # type: ignore[misc]
-            pair = (float(lo), float(hi))
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"{name} must be a number or a (low, high) pair, got {value!r}"
-            ) from None
+        raise ValueError(
+            f"{name} must be a number or a (low, high) pair of numbers within "
+            f"[{low:g}, {high:g}] {unit}, got {value!r}"
+        )
     lo, hi = pair
     if not (math.isfinite(lo) and math.isfinite(hi) and low <= lo <= hi <= high):
         raise ValueError(
@@ -165,11 +173,19 @@ class TaskConfig:
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
 
     def __post_init__(self) -> None:
+        from .params import MAX_SPEED_KMH, MIN_SPEED_KMH, is_number
+
         for flag in ("on_bridge", "terminate_on_band_exit"):
             if not isinstance(getattr(self, flag), bool):
                 raise ValueError(f"{flag} must be True or False, got {getattr(self, flag)!r}")
+        if not isinstance(self.simulation, SimulationConfig):
+            raise ValueError(
+                f"simulation must be a SimulationConfig, got {type(self.simulation).__name__}"
+            )
         object.__setattr__(
-            self, "speed_kmh", _as_range("speed_kmh", self.speed_kmh, 1.0, 200.0, "km/h")
+            self,
+            "speed_kmh",
+            _as_range("speed_kmh", self.speed_kmh, MIN_SPEED_KMH, MAX_SPEED_KMH, "km/h"),
         )
         wmax = self.simulation.wind.max_mean_speed_m_s
         object.__setattr__(
@@ -195,32 +211,42 @@ class TaskConfig:
         )
         for name, value, lo, hi, open_low in checks:
             ok = (
-                isinstance(value, (int, float))
+                is_number(value)
                 and math.isfinite(value)
                 and value <= hi
                 and (value > lo if open_low else value >= lo)
             )
             if not ok:
                 bracket = "(" if open_low else "["
-                raise ValueError(f"{name} must be in {bracket}{lo:g}, {hi:g}], got {value!r}")
-        if not (isinstance(self.history, int) and 1 <= self.history <= 64):
-            raise ValueError(f"history must be an integer in [1, 64], got {self.history!r}")
+                raise ValueError(
+                    f"{name} must be a number in {bracket}{lo:g}, {hi:g}], got {value!r}"
+                )
+            object.__setattr__(self, name, float(value))
+        history = self.history
+        if not (
+            isinstance(history, (int, np.integer))
+            and not isinstance(history, bool)
+            and 1 <= history <= 64
+        ):
+            raise ValueError(f"history must be an integer in [1, 64], got {history!r}")
+        object.__setattr__(self, "history", int(history))
         if self.observation == "estimate" and self.history != 1:
             raise ValueError(
                 f"history must be 1 with observation='estimate' (the filter state carries the "
                 f"past), got {self.history!r}"
             )
-        for name, value, hi in (
-            ("estimator_speed_kmh", self.estimator_speed_kmh, 200.0),
-            ("estimator_wind_speed", self.estimator_wind_speed, wmax),
+        for name, value, lo, hi in (
+            ("estimator_speed_kmh", self.estimator_speed_kmh, MIN_SPEED_KMH, MAX_SPEED_KMH),
+            ("estimator_wind_speed", self.estimator_wind_speed, 0.0, wmax),
         ):
-            lo = 1.0 if name == "estimator_speed_kmh" else 0.0
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and lo <= value <= hi):
+            if not (is_number(value) and math.isfinite(value) and lo <= value <= hi):
                 raise ValueError(f"{name} must be a number in [{lo:g}, {hi:g}], got {value!r}")
+            object.__setattr__(self, name, float(value))
         for name in ("physics_dt", "control_dt"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            if not (is_number(value) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0 s, got {value!r}")
+            object.__setattr__(self, name, float(value))
         ratio = self.control_dt / self.physics_dt
         if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
             raise ValueError(
@@ -504,23 +530,59 @@ class SuspensionTask:
         self, rng: np.random.Generator, options: dict | None = None
     ) -> tuple[float, float, float]:
         """Speed (km/h), wind speed (m/s) and load for one episode: ranges drawn from ``rng``,
-        then overridden by ``options`` entries ``speed_kmh``, ``wind_speed``, ``load``."""
+        then overridden by ``options`` entries ``speed_kmh``, ``wind_speed``, ``load``.
+
+        The options, and the size of the slowest crossing they or the speed range allow
+        (physics steps, wind field, roughness profile), are checked before anything is drawn:
+        a ValueError leaves ``rng`` as it was, and options that pass once pass at every later
+        reset.
+        """
+        from .params import check_speed_kmh, is_number
+        from .roughness import check_profile_size
+        from .simulate import check_steps
+        from .wind import check_field_size
+
         cfg = self.config
-        values = []
-        for name in ("speed_kmh", "wind_speed", "load"):
-            lo, hi = getattr(cfg, name)
-            values.append(float(rng.uniform(lo, hi)) if hi > lo else lo)
-        options = options or {}
-        unknown = set(options) - {"speed_kmh", "wind_speed", "load"}
+        names = ("speed_kmh", "wind_speed", "load")
+        ranges = {name: getattr(cfg, name) for name in names}  # (low, high) pairs
+        if options is None:
+            options = {}
+        if not isinstance(options, dict):
+            raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
+        unknown = set(options) - set(names)
         if unknown:
             raise ValueError(
-                f"unknown reset option(s) {sorted(unknown)}; allowed: speed_kmh, wind_speed, load"
+                f"unknown reset option(s) {sorted(unknown, key=str)}; allowed: speed_kmh, "
+                f"wind_speed, load"
             )
-        for k, name in enumerate(("speed_kmh", "wind_speed", "load")):
+        fixed: dict[str, float] = {}
+        if "speed_kmh" in options:
+            fixed["speed_kmh"] = check_speed_kmh(options["speed_kmh"], "reset option speed_kmh")
+        wmax = cfg.simulation.wind.max_mean_speed_m_s
+        for name, high, unit in (("wind_speed", wmax, "m/s"), ("load", 1.0, "(fraction)")):
             if name in options:
-                values[k] = float(options[name])
+                value = options[name]
+                if not (is_number(value) and math.isfinite(value) and 0.0 <= value <= high):
+                    raise ValueError(
+                        f"reset option {name} must be a number in [0, {high:g}] {unit}, "
+                        f"got {value!r}"
+                    )
+                fixed[name] = float(value)
+        engine = self.engine
+        slowest = fixed.get("speed_kmh", ranges["speed_kmh"][0])
+        steps = engine.crossing_steps(slowest)
+        check_steps(steps, engine.config, slowest)
+        check_field_size(cfg.simulation.wind, (steps + 1) * engine.dt, engine.wind_nodes.size)
+        check_profile_size(cfg.simulation.roughness, engine.rough_start, engine.rough_end)
+        values = []
+        for name in names:
+            lo, hi = ranges[name]
+            # Drawn even when an option replaces it, so options do not shift the stream.
+            values.append(float(rng.uniform(lo, hi)) if hi > lo else lo)
+        for k, name in enumerate(names):
+            values[k] = fixed.get(name, values[k])
         speed, wind, load = values
-        validate_member(speed, wind, load, cfg.simulation.wind.max_mean_speed_m_s)
+        validate_member(speed, wind, load, wmax)
         return speed, wind, load
 
     def reset_member(

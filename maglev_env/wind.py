@@ -193,6 +193,11 @@ class WindParams:
         air_density_kg_m3: air density (kg/m^3), > 0.
         max_mean_speed_m_s: largest supported mean wind speed (m/s), > 0; Kwon et al. (2008)
             consider mean speeds up to 30 m/s.
+        max_field_points: most time samples x nodes of one field (record length /
+            time_step_s times the number of nodes), checked before anything is allocated; u
+            and w take 16 bytes per point, the FFT and the tables built on the field several
+            times that. The default 20,000,000 covers the default route at 1 km/h (4.7
+            million) four times over; raise it for longer or slower crossings.
     """
 
     height_m: float = 40.0
@@ -204,6 +209,7 @@ class WindParams:
     time_oversampling: int = 8
     air_density_kg_m3: float = 1.225
     max_mean_speed_m_s: float = 30.0
+    max_field_points: int = 20_000_000
 
     def __post_init__(self) -> None:
         for name in (
@@ -226,6 +232,9 @@ class WindParams:
             raise ValueError(f"time_oversampling must be an integer >= 3, got {oversampling!r}")
         if oversampling < 3:
             raise ValueError(f"time_oversampling must be an integer >= 3, got {oversampling!r}")
+        points = self.max_field_points
+        if isinstance(points, bool) or not isinstance(points, int | np.integer) or points < 2:
+            raise ValueError(f"max_field_points must be an integer >= 2, got {points!r}")
 
     @property
     def time_step_s(self) -> float:
@@ -405,6 +414,25 @@ def _component(
     return out
 
 
+def _time_steps(params: WindParams, duration_s: float) -> int:
+    # The small offset tolerates rounding of the quotient.
+    return max(1, math.ceil(duration_s / params.time_step_s - 1e-9))
+
+
+def check_field_size(params: WindParams, duration_s: float, n_nodes: int) -> None:
+    """ValueError if a field of ``duration_s`` at ``n_nodes`` nodes (what
+    :func:`simulate_wind_field` would draw) exceeds ``params.max_field_points``."""
+    _require_positive("duration_s", duration_s)
+    nt = _time_steps(params, duration_s) + 1
+    if nt * n_nodes > params.max_field_points:
+        raise ValueError(
+            f"a wind field of {duration_s:.6g} s at {n_nodes:,} nodes takes {nt:,} x "
+            f"{n_nodes:,} = {nt * n_nodes:,} points, more than max_field_points = "
+            f"{params.max_field_points:,} (WindParams.max_field_points; raise it, or shorten "
+            f"the crossing)"
+        )
+
+
 def simulate_wind_field(
     params: WindParams,
     mean_speed: float,
@@ -435,8 +463,9 @@ def simulate_wind_field(
     n_nodes = x.size
     dt = params.time_step_s
     oversampling = params.time_oversampling
-    n_steps = max(1, math.ceil(duration_s / dt - 1e-9))  # tolerate rounding of the quotient
+    n_steps = _time_steps(params, duration_s)
     nt = n_steps + 1
+    check_field_size(params, duration_s, n_nodes)
     fft_len = next_fast_len(n_nodes * oversampling * (n_steps // oversampling + 1), real=True)
     n_freq = fft_len // (n_nodes * oversampling)  # N frequencies per source; top bin <= f_max
     dn = n_nodes / (fft_len * dt)

@@ -27,13 +27,20 @@ def _config(kwargs: dict[str, Any], on_bridge: bool) -> TaskConfig:
 
 
 def _check_action(action: Any, shape: tuple[int, ...]) -> FloatArray:
-    a = np.asarray(action, dtype=np.float64)
+    a = np.asarray(action)
+    # Integers and reals only: a complex action would lose its imaginary part in the cast,
+    # strings would be parsed, booleans read as 0 and 1.
+    if a.dtype.kind not in "iuf":
+        raise ValueError(f"action must hold real numbers, got dtype {a.dtype}")
+    a = a.astype(np.float64, copy=False)
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape}, got {a.shape}")
-    # For one action, a.a is NaN or infinite if any entry is (or beyond 1e154, not an action
-    # either): one call instead of the three of np.isfinite(a).all().
-    finite = math.isfinite(a.dot(a)) if a.ndim == 1 else bool(np.isfinite(a).all())
-    if not finite:
+    # For one action, a sum of Python floats is NaN or infinite if an entry is (or if huge
+    # entries overflow it; np.isfinite then decides): faster than np.isfinite(a).all(), and
+    # Python float arithmetic raises no numpy overflow warning. Finite actions of any size
+    # are then clipped to [-1, 1] by the task.
+    finite = a.ndim == 1 and math.isfinite(sum(a.tolist()))
+    if not finite and not bool(np.isfinite(a).all()):
         raise ValueError("action must be finite (got NaN or infinity)")
     return a
 
@@ -339,17 +346,30 @@ class MaglevBridgeVectorEnv(VectorEnv):
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        if seed is None or isinstance(seed, int):
-            seeds = [None if seed is None else seed + i for i in range(self.num_envs)]
-        else:
+        # Everything is checked before any member changes: a rejected seed or option leaves
+        # the environment as it was, so later autoresets (which reuse the options) still work.
+        def is_seed(value: Any) -> bool:
+            return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+        if seed is None:
+            seeds: list[Any] = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        elif isinstance(seed, (list, tuple)):
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise ValueError(
                     f"seed must be an int or a list of {self.num_envs} seeds, got {len(seeds)}"
                 )
+        else:
+            raise ValueError(f"seed must be None, an int or a list of ints, got {seed!r}")
+        if not all(s is None or (is_seed(s) and s >= 0) for s in seeds):
+            raise ValueError(f"seeds must be None or integers >= 0, got {seed!r}")
+        # A dry run of the scenario draw on a throwaway generator validates the options.
+        self.task.sample_scenario(np.random.default_rng(0), options)
         super().reset(seed=seeds[0])
         self.rngs = [np.random.default_rng(s) for s in seeds]
-        self._options = options
+        self._options = None if options is None else dict(options)  # the caller's may change
         for i in range(self.num_envs):
             self._obs[i] = self.task.reset_member(i, self.rngs[i], options)
         self._prev_done[:] = False

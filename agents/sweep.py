@@ -711,6 +711,7 @@ def train_and_score(
         )
     if rc != 0:
         raise TrialError(f"train.py exited with status {rc} ({_last_line(log)}); log: {log}")
+    process_s = time.time() - started
     _check_run_config(run, plan, entry, params, seed)
     training = json.loads((run / "training.json").read_text(encoding="utf-8"))
     rows = _score(plan, run, folder / "benchmark")
@@ -721,6 +722,8 @@ def train_and_score(
         "seed": seed,
         "train_wall_s": float(training["wall_time_s"]),
         "timesteps": int(training["timesteps"]),
+        "train_process_s": process_s,  # the whole train.py: start-up, training, saving
+        "benchmark_s": time.time() - started - process_s,
         "trial_wall_s": time.time() - started,
         "rows": rows,
         "folder": str(folder),
@@ -1030,7 +1033,11 @@ def _tune_config(plan: Mapping[str, Any]) -> Any:
     from ray import tune
 
     if plan["mode"] == "grid":
-        return tune.TuneConfig(trial_name_creator=_trial_name, trial_dirname_creator=_trial_name)
+        return tune.TuneConfig(
+            trial_name_creator=_trial_name,
+            trial_dirname_creator=_trial_name,
+            reuse_actors=True,  # a worker keeps its imports from one trial to the next
+        )
     from ray.tune.search.optuna import OptunaSearch
 
     search = plan["search"]
@@ -1040,6 +1047,7 @@ def _tune_config(plan: Mapping[str, Any]) -> Any:
         mode="max",
         num_samples=search["num_samples"],
         max_concurrent_trials=search["max_concurrent"],
+        reuse_actors=True,
         trial_dirname_creator=_trial_name,
     )
 

@@ -352,7 +352,12 @@ def _load_yaml(path: Path) -> dict[str, Any]:
 
 
 def resolve_model(path: str | Path) -> tuple[Path, Path | None, Path | None]:
-    """(model .zip, vecnormalize.pkl or None, config.yml or None) of a run folder or model file."""
+    """(model .zip, observation normaliser or None, config.yml or None) of a run folder or
+    model file. The normaliser is the plain-array ``vecnormalize.npz`` when the folder has one
+    (what :class:`~agents.controllers.SB3Controller` reads, never a pickle), else SB3's
+    ``vecnormalize.pkl``."""
+    from .controllers import NORMALISER_FILE
+
     p = Path(path)
     if p.is_dir():
         model = next((p / f for f in MODEL_FILES if (p / f).is_file()), None)
@@ -365,9 +370,11 @@ def resolve_model(path: str | Path) -> tuple[Path, Path | None, Path | None]:
     else:
         raise BenchmarkError(f"model path {p} does not exist")
     folder = model.parent
-    vecnorm = folder / "vecnormalize.pkl"
+    vecnorm = next(
+        (f for f in (folder / NORMALISER_FILE, folder / "vecnormalize.pkl") if f.is_file()), None
+    )
     config = folder / "config.yml"
-    return model, vecnorm if vecnorm.is_file() else None, config if config.is_file() else None
+    return model, vecnorm, config if config.is_file() else None
 
 
 class _SB3Factory:
@@ -386,9 +393,28 @@ class _SB3Factory:
         self.base, self.residual_scale = base, residual_scale
         self.controller: SB3Controller | None = None
 
-    def __call__(self, config: TaskConfig) -> Controller:
+    def load(self) -> SB3Controller:
+        """The model and its normaliser; BenchmarkError if they cannot be loaded (a benchmark
+        that silently dropped the model would report the baselines alone)."""
         if self.controller is None:
-            self.controller = SB3Controller(self.model, self.vecnorm, self.algo, name=self.name)
+            try:
+                self.controller = SB3Controller(self.model, self.vecnorm, self.algo, name=self.name)
+            except ImportError as exc:
+                raise BenchmarkError(
+                    f"controller {self.name!r} needs Stable-Baselines3 "
+                    f"(pip install 'maglev_env[train]'): {exc}"
+                ) from None
+            except Exception as exc:  # whatever a corrupt or foreign zip raises
+                what = f"{self.model}" + (f" with {self.vecnorm.name}" if self.vecnorm else "")
+                raise BenchmarkError(
+                    f"controller {self.name!r}: cannot load {what}: "
+                    f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+                ) from None
+        return self.controller
+
+    def __call__(self, config: TaskConfig) -> Controller:
+        self.load()
+        assert self.controller is not None
         if self.base is None:
             return self.controller
         # The base is built for the scenario (its gains depend on the force limit and layout).
@@ -414,10 +440,19 @@ def sb3_spec(name: str, path: str | Path) -> ControllerSpec:
             check_residual(base, scale)
         except ValueError as exc:
             raise BenchmarkError(f"{config}: {exc}") from None
+        normalize = cfg.get("normalize")
+        # VecNormalize normalises observations unless told norm_obs: false.
+        if isinstance(normalize, dict) and normalize.get("norm_obs", True) and vecnorm is None:
+            raise BenchmarkError(
+                f"{config} says the observations were normalised (normalize: norm_obs true) "
+                f"but {model.parent} has neither vecnormalize.npz nor vecnormalize.pkl: the "
+                f"model would run on raw observations"
+            )
     desc = f"{model}" + (f" + {vecnorm.name}" if vecnorm else " (no VecNormalize)")
     if base is not None:
         desc += f", residual x{scale:g} on {base}"
     factory = _SB3Factory(name, model, vecnorm, algo, base, scale)
+    factory.load()  # now: a model that cannot be loaded is an error, not a missing row
     return ControllerSpec(name, factory, env_kwargs, desc)
 
 
@@ -1096,14 +1131,24 @@ def _plain(obj: Any) -> Any:
 
 
 def write_outputs(result: BenchmarkResult, out: Path, figures: bool = True) -> None:
-    """results.md, results.csv, results.json and (``figures``) the three figures in ``out``."""
-    (out / "results.md").write_text(_markdown(result))
-    (out / "results.csv").write_text(_csv(result.rows))
-    (out / "results.json").write_text(json.dumps(result.to_json(), indent=2) + "\n")
+    """results.md, results.csv, results.json and (``figures``) the three figures in ``out``.
+
+    Each file is written under a temporary name and renamed over the old one when complete,
+    so an interrupted or failing write leaves the previous file, never a truncated one.
+    """
+    from maglev_env.fileio import atomic_path, atomic_write_text
+
+    atomic_write_text(out / "results.md", _markdown(result))
+    atomic_write_text(out / "results.csv", _csv(result.rows))
+    atomic_write_text(out / "results.json", json.dumps(result.to_json(), indent=2) + "\n")
     if figures and result.rows:
-        plot_bars(result, out / "awk_bars.png")
-        plot_psd(result, out / "psd_vertical.png")
-        plot_timeseries(result, out / "timeseries_headline.png")
+        for plot, name in (
+            (plot_bars, "awk_bars.png"),
+            (plot_psd, "psd_vertical.png"),
+            (plot_timeseries, "timeseries_headline.png"),
+        ):
+            with atomic_path(out / name) as tmp:
+                plot(result, tmp)
 
 
 def _figure(width: float, height: float) -> Any:
@@ -1334,17 +1379,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         import torch
 
         torch.set_num_threads(1)  # one observation at a time: threads only add overhead
-    result = benchmark(
-        specs,
-        scenarios,
-        args.episodes,
-        args.seed,
-        args.out,
-        overwrite=True,
-        figures=not args.no_figures,
-        command=" ".join([prog, *argv_list]),
-        log=lambda msg: print(msg, file=sys.stderr),
-    )
+    try:
+        result = benchmark(
+            specs,
+            scenarios,
+            args.episodes,
+            args.seed,
+            args.out,
+            overwrite=True,
+            figures=not args.no_figures,
+            command=" ".join([prog, *argv_list]),
+            log=lambda msg: print(msg, file=sys.stderr),
+        )
+    except BenchmarkError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # e.g. the output folder became unwritable or the disk filled up
+        print(f"{prog}: error: writing the results: {exc}", file=sys.stderr)
+        return 1
     for u in {u["controller"]: u for u in result.unavailable}.values():
         print(f"{prog}: warning: {u['controller']} unavailable: {u['error']}", file=sys.stderr)
     if args.json:
@@ -1352,6 +1404,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         print(result.markdown_table())
         print(f"\nfiles in {args.out}/ ({result.runtime_s:.0f} s)")
+    # A model that ran in no scenario leaves a table of the baselines alone: a failure.
+    ran = {row["controller"] for row in result.rows}
+    lost = [s.name for s in specs if isinstance(s.make, _SB3Factory) and s.name not in ran]
+    if lost:
+        print(f"{prog}: error: {', '.join(lost)} ran in no scenario (see above)", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -370,3 +370,128 @@ def test_seed_interval() -> None:
     assert seed_interval([5.0, 5.0, 5.0]) == (5.0, 5.0, 5.0)
     mean, lo, hi = seed_interval([4.0])
     assert mean == 4.0 and np.isnan(lo) and np.isnan(hi)
+
+
+# --- run folders that cannot be benchmarked faithfully, and the outputs' writing -------------
+
+
+def _pendulum_run(folder: Path, config: dict[str, Any] | None) -> Path:
+    """A loadable SB3 model (of another task: 3 observations) in a run folder."""
+    import gymnasium
+    from stable_baselines3 import PPO
+
+    folder.mkdir()
+    PPO("MlpPolicy", gymnasium.make("Pendulum-v1"), n_steps=64, device="cpu", seed=0).save(
+        folder / "best_model.zip"
+    )
+    if config is not None:
+        import yaml
+
+        (folder / "config.yml").write_text(yaml.safe_dump(config))
+    return folder
+
+
+def _normaliser(folder: Path) -> None:
+    from agents.controllers import NORMALISER_FILE, ObsNormaliser
+
+    ObsNormaliser(np.zeros(3), np.ones(3), 10.0, 10.0, 1e-8, True).save(folder / NORMALISER_FILE)
+
+
+NORMALISED = {"algo": "ppo", "normalize": {"norm_obs": True, "norm_reward": True}}
+
+
+def test_normalised_run_without_its_normaliser_is_an_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("stable_baselines3")
+    from agents.benchmark import BenchmarkError
+
+    run = _pendulum_run(tmp_path / "run", NORMALISED)
+    # It used to run on raw observations without a word.
+    with pytest.raises(BenchmarkError, match=r"neither vecnormalize\.npz nor vecnormalize\.pkl"):
+        parse_controllers(f"ppo={run}")
+    out = tmp_path / "o"
+    assert main(["--controllers", f"passive,ppo={run}", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "normalize: norm_obs true" in err
+    assert not out.exists()
+    # normalize with norm_obs false needs no statistics; the plain-array file is enough.
+    (run / "config.yml").write_text(json.dumps({"algo": "ppo", "normalize": {"norm_obs": False}}))
+    assert "(no VecNormalize)" in parse_controllers(f"ppo={run}")[0].description
+    (run / "config.yml").write_text(json.dumps(NORMALISED))
+    _normaliser(run)
+    spec = parse_controllers(f"ppo={run}")[0]
+    assert spec.description.endswith("+ vecnormalize.npz")
+
+
+def test_the_plain_array_normaliser_is_preferred_to_the_pickle(tmp_path: Path) -> None:
+    pytest.importorskip("stable_baselines3")
+    from agents.benchmark import resolve_model
+
+    run = _pendulum_run(tmp_path / "run", NORMALISED)
+    (run / "vecnormalize.pkl").write_bytes(b"not opened when the npz is there")
+    assert resolve_model(run)[1] == run / "vecnormalize.pkl"
+    _normaliser(run)
+    assert resolve_model(run)[1] == run / "vecnormalize.npz"
+    parse_controllers(f"ppo={run}")  # never unpickles the (here invalid) pickle
+
+
+@pytest.mark.parametrize(
+    "content", [b"", b"PK\x03\x04 not a zip", b"plain text"], ids=["empty", "bad zip", "text"]
+)
+def test_unloadable_model_is_an_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], content: bytes
+) -> None:
+    pytest.importorskip("stable_baselines3")
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "best_model.zip").write_bytes(content)
+    out = tmp_path / "o"
+    # It used to be a warning, exit 0 and a table of passive alone.
+    code = main(["--controllers", f"passive,ppo={run}", "--episodes", "1", "--out", str(out)])
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert f"controller 'ppo': cannot load {run / 'best_model.zip'}" in err
+    assert not out.exists()
+
+
+def test_a_model_that_runs_in_no_scenario_fails_the_command(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("stable_baselines3")
+    run = _pendulum_run(tmp_path / "run", None)  # loads, but takes 3 observations
+    out = tmp_path / "o"
+    args = ["--controllers", f"passive,ppo={run}", "--scenarios", "ground:200:0"]
+    code = main([*args, "--episodes", "1", "--no-figures", "--out", str(out)])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert "ppo unavailable" in err and "error: ppo ran in no scenario" in err
+    assert (out / "results.md").is_file()  # the baselines' results are still written
+
+
+def test_outputs_are_written_atomically(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import agents.benchmark as bench
+
+    out = tmp_path / "out"
+    result = benchmark([passive_spec_for_test()], [GROUND], episodes=1, out=out, env_kwargs=BASE)
+    before = {name: (out / name).read_bytes() for name in OUTPUT_FILES}
+    assert all(before.values())
+
+    def broken_markdown(_result: BenchmarkResult) -> str:
+        return "# results\n\ud800"  # cannot be encoded: fails after the file was opened
+
+    def half_a_figure(_result: BenchmarkResult, path: Path) -> None:
+        Path(path).write_bytes(b"\x89PNG half")
+        raise RuntimeError("renderer died")
+
+    monkeypatch.setattr(bench, "_markdown", broken_markdown)
+    with pytest.raises(UnicodeEncodeError):
+        bench.write_outputs(result, out)
+    monkeypatch.undo()
+    monkeypatch.setattr(bench, "plot_bars", half_a_figure)
+    with pytest.raises(RuntimeError, match="renderer died"):
+        bench.write_outputs(result, out)
+    # Every file is the complete previous one, and no temporary file is left behind.
+    assert {name: (out / name).read_bytes() for name in OUTPUT_FILES} == before
+    assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES)

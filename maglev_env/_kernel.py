@@ -7,12 +7,13 @@ written as loops over members and substeps so that a whole control step of a bat
 without Python overhead per operation. numba is optional (the ``fast`` extra); without it the
 engine uses the numpy path, which the tests compare this one against.
 
-Arguments: every entry point takes a few counts, then ``*pk``, the packed arguments of one of
-the layouts declared below (PHYSICS, RECORDED, TASK). ``Layout.pack`` builds them on the Python
-side by name, and inside the kernels ``unpack(pk, "name")`` reads one by name: its place, offset,
-shape and dtype come from the same declaration, and a name, number of dimensions or dtype that
-does not match it fails to compile. numba's dispatch costs some 50-70 ns per argument (type
-check and unboxing), so what stays fixed between calls travels in flat buffers:
+Arguments: every entry point takes a few leading ones (counts, the task's actions), then
+``*pk``, the packed arguments of one of the layouts declared below (PHYSICS, RECORDED, TASK).
+``Layout.pack`` builds them on the Python side by name, and inside the kernels
+``unpack(pk, "name")`` reads one by name: its place, offset, shape and dtype come from the same
+declaration, and a name, number of dimensions or dtype that does not match it fails to compile.
+numba's dispatch costs some 50-70 ns per argument (type check and unboxing), so what stays
+fixed between calls travels in flat buffers:
 
 - slot 0, ``ints`` (int64): the offsets table (a row per buffer field: start, then its shape),
   then the integer constants;
@@ -21,6 +22,10 @@ check and unboxing), so what stays fixed between calls travels in flat buffers:
 - slot 3, ``members`` (float64): the per-member constants of the CoupledSystem, its
   ``member_buffer``, located by the views it hands out (``system.kp`` ...);
 - then one argument per array that changes between calls (fields, state, outputs).
+
+The declaration stays in this file with the kernels: the compiled code holds its slots and
+rows as constants, and numba's on-disk cache is invalidated by a change to the file of a
+compiled function only.
 """
 
 from __future__ import annotations
@@ -111,7 +116,7 @@ _NAMES_BY_LENGTH: dict[int, frozenset[str]] = {}
 class Layout:
     """The arguments of a family of kernels, in order: the four buffers, then the ARG fields,
     then the OUT fields. :meth:`extend` appends fields, so the kernels written for a layout
-    read the same slots and rows in its extensions (``pk[:len(base)]`` is the base's ``pk``)."""
+    read the same slots and rows in its extensions (``pk[:base.length]`` is the base's ``pk``)."""
 
     def __init__(
         self, name: str, fields: tuple[Field, ...], members_source: str = "system.member_buffer"
@@ -258,8 +263,8 @@ class Packed:
     ``arguments(owner, scratch)`` gives ``pk`` without the OUT fields (the buffers, then the
     ARG fields read on ``owner``), ``outputs()`` fresh OUT arrays by name, in the layout's
     order. Both are generated from the layout as plain Python (attribute loads, np.empty): an
-    attrgetter over the same dotted paths took 1.3 us a call, a fifth of the Python side of
-    an environment step.
+    attrgetter over the same dotted paths took 1.3 us a call against 0.4 us, on a single
+    environment step of some 20 us.
     """
 
     def __init__(

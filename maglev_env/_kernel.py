@@ -280,6 +280,12 @@ class Packed:
         self.consts = consts
         self.scratch_size = scratch_size
         self.outs = outs
+        self._scratch: dict[str, tuple[int, int, tuple[int, ...]]] = {}  # start, stop, shape
+        table = ints[: len(layout.buffered) * ROW].reshape(-1, ROW).tolist()
+        for f, (start, *dims) in zip(layout.buffered, table, strict=True):
+            if f.group == SCRATCH:
+                shape = tuple(dims[: len(f.shape)])
+                self._scratch[f.name] = (start, start + math.prod(shape), shape)
         self._generate()
 
     def _generate(self) -> None:
@@ -306,8 +312,10 @@ class Packed:
         self._generate()
 
     def view(self, scratch: np.ndarray, name: str) -> np.ndarray:
-        """A SCRATCH field of ``scratch`` (what the kernel reads or wrote there)."""
-        return unpack((self.ints, self.consts, scratch), name)
+        """A SCRATCH field of ``scratch`` (what the kernel reads or wrote there): ``unpack``
+        with the offsets read once."""
+        start, stop, shape = self._scratch[name]
+        return scratch[start:stop].reshape(shape)
 
 
 def unpack(pk: tuple, name: str) -> Any:

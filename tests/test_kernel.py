@@ -385,6 +385,11 @@ def test_engine_and_task_pack_the_arrays_they_step() -> None:
         np.testing.assert_array_equal(got, getattr(sysm, name), err_msg=name)
     for name, want in engine.kernel_constants().items():
         np.testing.assert_array_equal(_kernel.unpack(pk, name), want, err_msg=name)
+    for f in _kernel.TASK.fields:
+        if f.group == _kernel.SCRATCH:
+            # The same memory, shape and strides as the kernel's view.
+            view = packed.view(scratch, f.name).__array_interface__
+            assert view == _kernel.unpack(pk, f.name).__array_interface__, f.name
     assert _kernel.unpack(pk, "u") is engine.state.u
     assert _kernel.unpack(pk, "history") is task.history
     np.testing.assert_array_equal(_kernel.unpack(pk, "plan"), task._plan)

@@ -22,3 +22,8 @@ MaglevBridge-v0:
   <<: *ground
   env_kwargs: {speed_kmh: [60.0, 140.0], wind_speed: [0.0, 25.0], w_gap: 0.01, w_effort: 0.001}
   eval_env_kwargs: {speed_kmh: 100.0, wind_speed: 20.0}
+MaglevGround-v1: *ground
+MaglevBridge-v1:
+  <<: *ground
+  env_kwargs: {speed_kmh: [60.0, 140.0], wind_speed: [0.0, 25.0], w_gap: 0.01, w_effort: 0.001}
+  eval_env_kwargs: {speed_kmh: 100.0, wind_speed: 20.0}

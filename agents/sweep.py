@@ -909,7 +909,8 @@ def prepare_out(out: Path, plan: Mapping[str, Any]) -> bool:
 def _ray_init(address: str | None, cpus: int | None) -> None:
     import ray
 
-    env_vars = dict(THREAD_ENV)
+    # The project's own switches (e.g. MAGLEV_ENV_NO_NUMBA) reach the trials on every node.
+    env_vars = {**THREAD_ENV, **{k: v for k, v in os.environ.items() if k.startswith("MAGLEV_")}}
     runtime_env: dict[str, Any] = {"env_vars": env_vars}
     if address is not None:
         # Ship the code: the nodes of a cluster need not hold a checkout.

@@ -20,7 +20,9 @@ pytest.importorskip("yaml")
 from agents import sweep as sw
 
 ROOT = Path(__file__).resolve().parents[1]
-ENV = {**os.environ, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
+# The sweep is under test, not the physics: the numpy path compiles nothing, so four processes
+# starting at once never compile the kernels side by side.
+ENV = {**os.environ, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1", "MAGLEV_ENV_NO_NUMBA": "1"}
 GOOD = """
 algo: ppo
 env_id: MaglevGround-v1
@@ -256,8 +258,7 @@ def _processes_naming(path: Path) -> list[str]:
 def test_quick_sweep_prints_the_table_with_intervals(tmp_path: Path) -> None:
     pytest.importorskip("ray")
     out = tmp_path / "quick"
-    # Under 5 minutes on the 2-core machine with the compiled kernels cached; a first run
-    # after a change of maglev_env/_kernel.py compiles them in each trial (2 minutes more).
+    # About 2.5 minutes on the 2-core machine (under 5 minutes is the aim).
     proc = _run(_sweep_cmd(out), timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "[sweep] finished c00_w_gap-0.01 seed 0" in proc.stdout

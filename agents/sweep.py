@@ -1309,7 +1309,7 @@ def plot_reductions(tables: Sequence[Mapping[str, Any]], path: Path) -> None:
     from maglev_env.fileio import atomic_path
 
     scenarios = [r["scenario"] for r in tables[0]["rows"]] if tables else []
-    series = [*scenarios, "mean"]
+    series = [*scenarios, "mean"] if len(scenarios) > 1 else scenarios
     fig = Figure(figsize=(max(6.0, 1.2 * len(tables) + 3.0), 4.5))
     ax = fig.add_subplot()
     width = 0.8 / max(len(series), 1)

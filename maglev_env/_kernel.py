@@ -472,7 +472,8 @@ TASK = PHYSICS.extend(
         Field("wk_sos", CONSTS, ("ns_wk", 6)),
         Field("wd_sos", CONSTS, ("ns_wd", 6)),
         Field("inv_limits", CONSTS, ("n_gap",)),  # 1 / safe band of each gap checked
-        Field("weights", CONSTS, (5,)),  # w_comfort, w_gap, w_effort, comfort_ref^2, term. cost
+        # w_comfort, w_gap, w_effort, comfort_ref^2, termination cost, lateral comfort factor
+        Field("weights", CONSTS, (6,)),
         Field("geometry", CONSTS, (4,)),  # x_start, x_end, bridge length, on_bridge
         Field("bridge_scale", CONSTS, ("n",)),
         Field("low", CONSTS, ("n_obs",)),
@@ -884,7 +885,7 @@ def _task_post(pk):  # pragma: no cover - compiled
     gap_max = unpack(pk, "gap_max")
     n = u.shape[1] - v_start.shape[1]
     heave, sway = axes[0], axes[1]
-    w_comfort, w_gap, w_effort, ref2, term_cost = weights
+    w_comfort, w_gap, w_effort, ref2, term_cost, w_lat = weights
     x_start, x_end, length, on_bridge = geometry
     n_b, n_hist, n_obs = history.shape
     nv = v_start.shape[1]
@@ -918,7 +919,7 @@ def _task_post(pk):  # pragma: no cover - compiled
         for j in range(na):
             effort += action[b, j] * action[b, j]
         remaining = max(max_control_steps[b] - control_steps[b], 0)
-        terms[b, 0] = -w_comfort * (a_wz * a_wz + a_wy * a_wy) / ref2
+        terms[b, 0] = -w_comfort * (a_wz * a_wz + w_lat * a_wy * a_wy) / ref2
         terms[b, 1] = -(w_gap / n_gap) * ratio2
         terms[b, 2] = -(w_effort / na) * effort
         terms[b, 3] = -term_cost * remaining * (1.0 if term else 0.0)

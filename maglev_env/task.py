@@ -13,13 +13,14 @@ Reward (all terms <= 0, each reported in ``info``, reward = their sum). The obje
 mission of the environment: a quiet cabin with the magnet gaps kept safe. Comfort is the term that
 ranks controllers; the gap band is a constraint; the gap and effort terms are small shaping terms:
 
-- ``reward_comfort = -w_comfort (a_wz^2 + a_wy^2) / a_ref^2``: ISO 2631-1 Wk-weighted vertical and
-  Wd-weighted lateral cabin acceleration (online filters of :mod:`maglev_env.metrics` at the
-  control rate, fed with the mean acceleration over the control step, Delta v / control_dt, which
-  is exact and anti-aliases the physics-rate signal); a_wz^2 + a_wy^2 is the square of the
-  point vibration total value of ISO 2631-1 (8.2, comfort: k = 1 on every axis; the
-  fore-and-aft axis is not modelled). a_ref = 0.315 m/s^2, the ISO 2631-1 "not uncomfortable"
-  threshold, so the term is about -1 at that level. Its sum over a crossing is
+- ``reward_comfort = -w_comfort (a_wz^2 + w_comfort_lateral a_wy^2) / a_ref^2``: ISO 2631-1
+  Wk-weighted vertical and Wd-weighted lateral cabin acceleration (online filters of
+  :mod:`maglev_env.metrics` at the control rate, fed with the mean acceleration over the
+  control step, Delta v / control_dt, which is exact and anti-aliases the physics-rate
+  signal); with w_comfort_lateral = 1 (default), a_wz^2 + a_wy^2 is the square of the point
+  vibration total value of ISO 2631-1 (8.2, comfort: k = 1 on every axis; the fore-and-aft
+  axis is not modelled). a_ref = 0.315 m/s^2, the ISO 2631-1 "not uncomfortable" threshold,
+  so the term is about -1 at that level. Its sum over a crossing is
   -w_comfort N (Wk-RMS^2 + Wd-RMS^2) / a_ref^2, so a higher return is a quieter cabin;
 - ``reward_gap = -w_gap mean_j (d_j / d_limit)^2``: vertical (and lateral, with guidance) gap
   deviations relative to the safe band half-width. Default w_gap = 0.01: a gentle pull towards
@@ -140,6 +141,10 @@ class TaskConfig:
         w_comfort, w_gap, w_effort: reward weights (module docstring: comfort ranks the
             controllers, the gap and effort terms are small); comfort_ref_m_s2 the
             acceleration scale.
+        w_comfort_lateral: factor on the lateral (Wd) part of the comfort term, 1 (the ISO
+            2631-1 vibration total value) by default. A training option: with heave-only
+            control the lateral acceleration is nearly beyond the agent's reach, and in wind
+            it is a large share of the comfort cost that only adds noise to the return.
         termination_cost: reward per remaining control step charged at a gap termination.
         terminate_on_band_exit: end the episode when a gap leaves its band (True, training).
             False lets every crossing run to its end, so that controllers are compared over
@@ -163,6 +168,7 @@ class TaskConfig:
     gap_limit_m: float = 0.010
     lateral_gap_limit_m: float = 0.020
     w_comfort: float = 1.0
+    w_comfort_lateral: float = 1.0
     w_gap: float = 0.01
     w_effort: float = 0.001
     comfort_ref_m_s2: float = 0.315
@@ -204,6 +210,7 @@ class TaskConfig:
             ("gap_limit_m", self.gap_limit_m, 0.0, self.simulation.vehicle.nominal_gap_m, True),
             ("lateral_gap_limit_m", self.lateral_gap_limit_m, 0.0, 0.02, True),
             ("w_comfort", self.w_comfort, 0.0, 1e6, False),
+            ("w_comfort_lateral", self.w_comfort_lateral, 0.0, 1.0, False),
             ("w_gap", self.w_gap, 0.0, 1e6, False),
             ("w_effort", self.w_effort, 0.0, 1e6, False),
             ("comfort_ref_m_s2", self.comfort_ref_m_s2, 0.0, 100.0, True),
@@ -647,7 +654,9 @@ class SuspensionTask:
         truncated = (self.control_steps >= self.max_control_steps) & ~terminated
         remaining = np.maximum(self.max_control_steps - self.control_steps, 0)
         terms = {
-            "reward_comfort": -cfg.w_comfort * (a_wz**2 + a_wy**2) / cfg.comfort_ref_m_s2**2,
+            "reward_comfort": -cfg.w_comfort
+            * (a_wz**2 + cfg.w_comfort_lateral * a_wy**2)
+            / cfg.comfort_ref_m_s2**2,
             "reward_gap": -(cfg.w_gap / ratio.shape[1]) * np.einsum("ij,ij->i", ratio, ratio),
             "reward_effort": -(cfg.w_effort / action.shape[1])
             * np.einsum("ij,ij->i", action, action),
@@ -692,7 +701,7 @@ class SuspensionTask:
             "wk_sos": self.wk.sos,
             "wd_sos": self.wd.sos,
             "inv_limits": self._inv_limits,
-            "weights": [*weights, cfg.termination_cost],
+            "weights": [*weights, cfg.termination_cost, cfg.w_comfort_lateral],
             "geometry": [engine.x_start, engine.x_end, engine.bridge_length, engine.on_bridge],
             "bridge_scale": self._bridge_scale,
             "low": self._low,

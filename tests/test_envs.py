@@ -438,3 +438,22 @@ def test_band_exit_without_termination_runs_the_whole_crossing() -> None:
 def test_terminate_on_band_exit_must_be_a_bool() -> None:
     with pytest.raises(ValueError, match="terminate_on_band_exit must be True or False"):
         MaglevBridgeEnv(terminate_on_band_exit=0)
+
+
+def test_lateral_comfort_factor() -> None:
+    # The comfort term is -(a_wz^2 + f a_wy^2) / a_ref^2: with the lateral factor f = 0 it is
+    # the vertical part alone, the same on the compiled and the numpy path, and with f = 1 the
+    # two parts add up to the default term.
+    def comfort(factor: float, kernel: bool) -> np.ndarray:
+        env = MaglevBridgeEnv(on_bridge=False, wind_speed=20.0, w_comfort_lateral=factor)
+        env.task.use_kernel = kernel
+        env.reset(seed=8)
+        return np.array([env.step(np.zeros(6))[4]["reward_comfort"] for _ in range(300)])
+
+    full, vertical = comfort(1.0, True), comfort(0.0, True)
+    np.testing.assert_allclose(vertical, comfort(0.0, False), rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(full, comfort(1.0, False), rtol=1e-9, atol=1e-15)
+    lateral = full - vertical
+    assert np.all(lateral <= 0.0) and lateral.sum() < 0.1 * full.sum()  # wind: a real share
+    half = comfort(0.5, True)
+    np.testing.assert_allclose(half, vertical + 0.5 * lateral, rtol=1e-9, atol=1e-15)

@@ -180,6 +180,7 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     | gap_limit_m | 0.010 | safe band half-width of the gap deviation (m), <= nominal gap |
     | lateral_gap_limit_m | 0.020 | lateral band half-width with guidance control (m) |
     | w_comfort, w_gap, w_effort | 1, 0.01, 0.001 | reward weights (v0: 1, 0.5, 0.05) |
+    | w_comfort_lateral | 1 | factor on the lateral (Wd) comfort part (0: vertical only) |
     | comfort_ref_m_s2, termination_cost | 0.315, 5 | reward scales |
     | terminate_on_band_exit | True | end the episode at a gap band exit (False: evaluation) |
     | simulation | SimulationConfig() | all simulator parameters |

@@ -302,6 +302,30 @@ class ModalBridge:
         checks their modal mass (module docstring), against ``mass_per_length_kg_m`` when
         given. None: False when ``mass_per_length_kg_m`` is given, else True.
         """
+        # Huge sample values overflow in the splines and integrals: every result is checked
+        # for finiteness below, and refused with a message, instead of warning on the way.
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            return cls._from_checked_samples(
+                name,
+                x_m,
+                modes,
+                mass_per_length_kg_m,
+                torsional_inertia_kg_m2_per_m,
+                n_grid,
+                mass_normalised,
+            )
+
+    @classmethod
+    def _from_checked_samples(
+        cls,
+        name: str,
+        x_m: FloatArray,
+        modes: list[dict],
+        mass_per_length_kg_m: float | None,
+        torsional_inertia_kg_m2_per_m: float | None,
+        n_grid: int,
+        mass_normalised: bool | None,
+    ) -> ModalBridge:
         x = _vector(x_m, "x_m")
         if x.size < 2 or not np.all(np.isfinite(x)) or np.any(np.diff(x) <= 0):
             raise BridgeFileError("x_m must be at least 2 finite, strictly increasing positions")
@@ -313,6 +337,8 @@ class ModalBridge:
 
         x = x - x[0]
         length = float(x[-1])
+        if not math.isfinite(length):
+            raise BridgeFileError("x_m spans more than a float holds")
         if length < MIN_DECK_LENGTH_M:
             raise BridgeFileError(
                 f"x_m spans {length:g} m; a deck must be at least {MIN_DECK_LENGTH_M:g} m long "
@@ -355,9 +381,14 @@ class ModalBridge:
                     )
                 if not np.all(np.isfinite(values)):
                     raise BridgeFileError(f"mode {label!r}: {c} must be finite")
-                shapes[c][i] = (
-                    CubicSpline(x, values)(grid) if x.size >= 4 else np.interp(grid, x, values)
-                )
+                try:
+                    shapes[c][i] = (
+                        CubicSpline(x, values)(grid) if x.size >= 4 else np.interp(grid, x, values)
+                    )
+                except ValueError as exc:  # the spline's slopes overflow
+                    raise BridgeFileError(
+                        f"mode {label!r}: {c} cannot be interpolated ({exc})"
+                    ) from None
                 if not np.all(np.isfinite(shapes[c][i])):
                     raise BridgeFileError(f"mode {label!r}: {c} values are too large")
             if not any(np.any(shapes[c][i] != 0.0) for c in COMPONENTS):
@@ -394,6 +425,12 @@ class ModalBridge:
                     "torsional shapes"
                 )
             modal_mass = m * translation + (i_m or 0.0) * torsion
+            for label, value in zip(names, modal_mass, strict=True):
+                if not (math.isfinite(value) and value > 0):
+                    raise BridgeFileError(
+                        f"mode {label!r}: modal mass {value:g} with mass_per_length_kg_m = "
+                        f"{m:g} cannot be normalised (the shape values are out of range)"
+                    )
             for c in COMPONENTS:
                 shapes[c] /= np.sqrt(modal_mass)[:, None]
         _check_duplicates(names, np.asarray(freqs), shapes)

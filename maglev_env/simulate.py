@@ -41,7 +41,7 @@ from .params import (
 )
 from .roughness import RoughnessParams
 from .vehicle import HEAVE, SWAY, VehicleModel
-from .wind import WindParams
+from .wind import CALM_WIND_M_S, WindParams
 
 FloatArray = np.ndarray
 
@@ -138,7 +138,8 @@ class Scenario:
         case: one of ``CASES``.
         speed_kmh: vehicle speed (km/h), in [MIN_SPEED_KMH, MAX_SPEED_KMH] = [1, 200].
         wind_speed: mean wind speed at deck height (m/s), in [0, wind.max_mean_speed_m_s];
-            ignored (taken as 0) in the cases without wind.
+            ignored (taken as 0) in the cases without wind. Speeds below
+            :data:`~maglev_env.wind.CALM_WIND_M_S` (1e-6 m/s) are calm: taken as 0.
         seed: seed of the roughness and wind samples (integer >= 0).
     """
 
@@ -154,7 +155,8 @@ class Scenario:
         wind = self.wind_speed
         if not (is_number(wind) and math.isfinite(wind) and wind >= 0):
             raise ValueError(f"wind_speed must be a finite number >= 0 m/s, got {wind!r}")
-        object.__setattr__(self, "wind_speed", float(wind))
+        # A wind of a micrometre per second is calm; the aerodynamics divide by it.
+        object.__setattr__(self, "wind_speed", float(wind) if wind >= CALM_WIND_M_S else 0.0)
         seed = self.seed
         if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0):
             raise ValueError(f"seed must be an integer >= 0, got {seed!r}")

@@ -542,12 +542,13 @@ class SuspensionTask:
         The options, and the size of the slowest crossing they or the speed range allow
         (physics steps, wind field, roughness profile), are checked before anything is drawn:
         a ValueError leaves ``rng`` as it was, and options that pass once pass at every later
-        reset.
+        reset. A wind speed below :data:`~maglev_env.wind.CALM_WIND_M_S` (1e-6 m/s) is calm, 0:
+        the aerodynamics divide by it.
         """
         from .params import check_speed_kmh, is_number
         from .roughness import check_profile_size
         from .simulate import check_steps
-        from .wind import check_field_size
+        from .wind import CALM_WIND_M_S, check_field_size
 
         cfg = self.config
         names = ("speed_kmh", "wind_speed", "load")
@@ -589,6 +590,7 @@ class SuspensionTask:
         for k, name in enumerate(names):
             values[k] = fixed.get(name, values[k])
         speed, wind, load = values
+        wind = wind if wind >= CALM_WIND_M_S else 0.0
         validate_member(speed, wind, load, wmax)
         return speed, wind, load
 

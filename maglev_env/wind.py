@@ -46,6 +46,11 @@ FloatArray = NDArray[np.float64]
 
 VON_KARMAN = 0.4
 
+CALM_WIND_M_S = 1e-6
+"""Mean wind speeds below this (m/s) are simulated as calm: their turbulence (r.m.s. about a
+quarter of the mean) is below 1e-6 m/s, while the spectra and the reduced frequencies of the
+aerodynamic derivatives, which divide by the mean speed, overflow as it tends to 0."""
+
 # Largest FFT work array (elements) per batch of nodes: bounds memory (~70 MB peak) for long
 # records, while batching several nodes per call keeps the FFT vectorised over rows.
 _FFT_BATCH_ELEMENTS = 1 << 22
@@ -452,7 +457,8 @@ def simulate_wind_field(
 
     The phases are drawn from rng alone (u first, then w) and their number does not depend on
     mean_speed, so the same rng state gives the same field, and zero wind leaves rng in the
-    same state as any other speed. mean_speed = 0 gives zero fluctuations.
+    same state as any other speed. mean_speed = 0 (or below ``CALM_WIND_M_S``) gives zero
+    fluctuations.
     """
     if not (math.isfinite(mean_speed) and 0.0 <= mean_speed <= params.max_mean_speed_m_s):
         raise ValueError(
@@ -472,9 +478,9 @@ def simulate_wind_field(
     t = np.arange(nt) * dt
 
     phases = rng.uniform(0.0, 2.0 * np.pi, size=(2, n_freq, n_nodes))
-    if mean_speed == 0.0:
+    if mean_speed < CALM_WIND_M_S:
         zeros = np.zeros((nt, n_nodes))
-        return WindField(x=x, t=t, u=zeros, w=zeros.copy(), mean_speed=0.0)
+        return WindField(x=x, t=t, u=zeros, w=zeros.copy(), mean_speed=float(mean_speed))
 
     freq = (np.arange(1, n_freq * n_nodes + 1) * (dn / n_nodes)).reshape(n_freq, n_nodes)
     grid = {"freq": freq, "mean_speed": mean_speed, "x": x, "dn": dn, "fft_len": fft_len, "nt": nt}

@@ -1047,3 +1047,25 @@ def test_nodal_projection_of_a_very_long_deck_stays_small() -> None:
     np.testing.assert_allclose(
         projection.sum(axis=-1)[0, 0], np.trapezoid(bridge.vertical[0], bridge.grid_m), rtol=1e-9
     )
+
+
+@pytest.mark.parametrize(
+    ("edit", "problem"),
+    [
+        (lambda d: d["modes"][0]["vertical"].__setitem__(2, 6.5e153), r"mode 'V1': "),
+        (lambda d: d["x_m"].__setitem__(-1, 1.3e154), r"bridge file"),
+        (lambda d: d["x_m"].__setitem__(-1, 1.7e308), r"mode 'V1': vertical"),
+        (lambda d: _set(d, "x_m", [-1.7e308, 0.0, 1.0, 2.0, 1.7e308]), r"x_m spans more than"),
+        (lambda d: _set(d, "vertical", [0.0, 0.0, 1e-320, 0.0, 0.0], mode=0), r"mode 'V1': "),
+    ],
+    ids=["huge shape value", "huge position", "float limit", "span beyond floats", "subnormal"],
+)
+def test_values_at_the_float_limits_are_refused_without_warnings(
+    tmp_path: Path, edit: Callable[[dict], None], problem: str
+) -> None:
+    # RuntimeWarnings are errors in this test run: the loader must not overflow on the way.
+    for normalised in (True, False):
+        data = beam_file_data(1, normalised=normalised, n_samples=5)
+        edit(data)
+        with pytest.raises(BridgeFileError, match=problem):
+            _load_json(tmp_path, data)

@@ -399,3 +399,28 @@ def test_vector_reset_takes_numpy_seeds_and_copies_the_options() -> None:
     for _ in range(100):
         *_, info = vec.step(np.zeros((2, 6)))
     np.testing.assert_array_equal(info["speed_kmh"], 150.0)
+
+
+# --- a wind of almost nothing is calm ----------------------------------------------------------
+
+
+@pytest.mark.parametrize("wind", [1e-7, 1e-18, 1e-300, 5e-324])
+def test_a_vanishing_wind_is_calm(wind: float) -> None:
+    # The spectra and the flat-plate derivatives divide by the mean speed: such winds used to
+    # end in overflow warnings and NaN damping.
+    env = MaglevBridgeEnv(simulation=SHORT, speed_kmh=200.0, wind_speed=wind)
+    obs, info = env.reset(seed=0)
+    assert info["wind_speed"] == 0.0 and np.all(np.isfinite(obs))
+    assert np.isfinite(env.step(np.zeros(6))[1])
+    assert (
+        MaglevBridgeEnv(simulation=SHORT).reset(seed=0, options={"wind_speed": wind})[1][
+            "wind_speed"
+        ]
+        == 0.0
+    )
+    assert Scenario(wind_speed=wind).wind_speed == 0.0
+    field = simulate_wind_field(
+        WindParams(), wind, node_positions(0.0, 100.0, 25.0), 2.0, np.random.default_rng(0)
+    )
+    assert not field.u.any() and not field.w.any()
+    assert Scenario(wind_speed=1e-6).wind_speed == 1e-6  # from CALM_WIND_M_S on, as given

@@ -21,7 +21,12 @@ from hypothesis import event as _hypothesis_event
 from hypothesis import strategies as st
 from hypothesis.control import currently_in_test_context
 
-from maglev_env.bridge import BridgeFileError, ModalBridge
+from maglev_env.bridge import (
+    DECK_MASS_RANGE_KG_M,
+    MODAL_MASS_TOLERANCE,
+    BridgeFileError,
+    ModalBridge,
+)
 from maglev_env.envs import MaglevBridgeEnv, MaglevGroundEnv
 from maglev_env.envs.maglev_bridge import MaglevBridgeVectorEnv
 from maglev_env.params import PaperBridgeParams
@@ -201,6 +206,30 @@ def bridge_data(draw: st.DrawFn) -> dict[str, Any]:
     return data
 
 
+def _check_plausible(bridge: ModalBridge, data: dict[str, Any]) -> None:
+    """What a loaded bridge promises (module docstring of maglev_env.bridge): finite shapes of
+    unit modal mass against the file's deck mass, or implying a real deck's mass without it,
+    and no mode twice."""
+    for comp in (bridge.vertical, bridge.lateral, bridge.torsional):
+        assert np.all(np.isfinite(comp))
+    x = bridge.grid_m
+    translation = np.trapezoid(bridge.vertical**2 + bridge.lateral**2, x, axis=1)
+    torsion = np.trapezoid(bridge.torsional**2, x, axis=1)
+    m, i_m = data.get("mass_per_length_kg_m"), data.get("torsional_inertia_kg_m2_per_m")
+    lo, hi = MODAL_MASS_TOLERANCE
+    for t, r in zip(translation, torsion, strict=True):
+        if m is not None:
+            modal = m * t + (i_m or 0.0) * r
+            assert modal <= hi and (modal >= lo or (r > 0 and i_m is None)), modal
+        elif r == 0:
+            assert DECK_MASS_RANGE_KG_M[0] <= 1.0 / t <= DECK_MASS_RANGE_KG_M[1]
+    shapes = np.concatenate([bridge.vertical, bridge.lateral, bridge.torsional], axis=1)
+    for i in range(bridge.n_modes):
+        for j in range(i + 1, bridge.n_modes):
+            same_f = bridge.frequencies_hz[i] == bridge.frequencies_hz[j]
+            assert not (same_f and np.allclose(np.abs(shapes[i]), np.abs(shapes[j]))), "twice"
+
+
 def _csv_text(data: dict[str, Any]) -> str:
     components = sorted(
         {c for m in data["modes"] for c in ("vertical", "lateral", "torsional") if c in m}
@@ -242,8 +271,7 @@ def test_random_bridge_files(
         event("bridge file refused")
         return
     event("bridge file loaded")
-    for comp in (bridge.vertical, bridge.lateral, bridge.torsional):
-        assert np.all(np.isfinite(comp))
+    _check_plausible(bridge, data)
     try:
         env = MaglevBridgeEnv(bridge=bridge, simulation=SHORT, speed_kmh=200.0)
     except ValueError as exc:  # e.g. a mode too fast for the default time step

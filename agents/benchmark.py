@@ -677,21 +677,24 @@ def _reduction(value: float, reference: float) -> float:
     return 100.0 * (1.0 - value / reference)
 
 
+def _combine(rows: Sequence[Mapping[str, Any]], key: str) -> float | int:
+    """One metric over episodes (or seeds): the worst for extremes, the sum for counts, else the
+    mean; non-finite values (a metric a short run could not give) are left out."""
+    values = np.array([r[key] for r in rows], dtype=float)
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return float("nan")
+    if key in WORST_KEYS:
+        return float(finite.max())
+    if key in LOWEST_KEYS:
+        return float(finite.min())
+    if key in SUM_KEYS:
+        return int(finite.sum())
+    return float(finite.mean())
+
+
 def _aggregate(episodes: list[dict[str, Any]]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key in (*SCENARIO_KEYS, *METRIC_KEYS):
-        values = np.array([ep[key] for ep in episodes], dtype=float)
-        finite = values[np.isfinite(values)]
-        if finite.size == 0:
-            out[key] = float("nan")
-        elif key in WORST_KEYS:
-            out[key] = float(finite.max())
-        elif key in LOWEST_KEYS:
-            out[key] = float(finite.min())
-        elif key in SUM_KEYS:
-            out[key] = int(finite.sum())
-        else:
-            out[key] = float(finite.mean())
+    out: dict[str, Any] = {key: _combine(episodes, key) for key in (*SCENARIO_KEYS, *METRIC_KEYS)}
     out["gap_terminations"] = int(sum(ep["gap_terminated"] for ep in episodes))
     out["band_exits"] = int(sum(ep["band_exit"] for ep in episodes))
     return out
@@ -742,18 +745,7 @@ def group_rows(rows: Sequence[dict[str, Any]], specs: Sequence[ControllerSpec]) 
                 "training_seeds": len(members),
             }
             for key in (*SCENARIO_KEYS, *METRIC_KEYS, *REDUCTION_KEYS):
-                vals = np.array([m[key] for m in members], dtype=float)
-                finite = vals[np.isfinite(vals)]
-                if finite.size == 0:
-                    row[key] = float("nan")
-                elif key in WORST_KEYS:
-                    row[key] = float(finite.max())
-                elif key in LOWEST_KEYS:
-                    row[key] = float(finite.min())
-                elif key in SUM_KEYS:
-                    row[key] = int(finite.sum())
-                else:
-                    row[key] = float(finite.mean())
+                row[key] = _combine(members, key)
             for key in ("gap_terminations", "band_exits", "passive_gap_terminations"):
                 row[key] = int(sum(m.get(key, 0) for m in members))
             if row["passive_gap_terminations"]:
@@ -789,7 +781,7 @@ class BenchmarkResult:
         return markdown_table(self.rows)
 
     def to_json(self) -> dict[str, Any]:
-        return _plain(
+        return plain(
             {
                 "command": self.command,
                 "seeds": self.seeds,
@@ -1113,18 +1105,22 @@ def _csv(rows: Sequence[Mapping[str, Any]]) -> str:
     return buf.getvalue()
 
 
-def _plain(obj: Any) -> Any:
-    # JSON has no NaN: missing metrics become null.
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
+def plain(obj: Any) -> Any:
+    """A JSON/YAML-safe copy: mappings and sequences as dicts and lists, numpy scalars as
+    numbers, NaN as null (JSON has none: a missing metric), paths as strings, other
+    dataclasses (simulator configurations) as their repr."""
+    if isinstance(obj, Mapping):
+        return {str(k): plain(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
+        return [plain(v) for v in obj]
     if isinstance(obj, (np.floating, float)):
         return float(obj) if math.isfinite(obj) else None
     if isinstance(obj, np.integer):
         return int(obj)
     if isinstance(obj, np.bool_):
         return bool(obj)
+    if isinstance(obj, Path):
+        return str(obj)
     if hasattr(obj, "__dataclass_fields__"):
         return repr(obj)
     return obj
@@ -1400,7 +1396,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for u in {u["controller"]: u for u in result.unavailable}.values():
         print(f"{prog}: warning: {u['controller']} unavailable: {u['error']}", file=sys.stderr)
     if args.json:
-        print(json.dumps(_plain(result.rows), indent=2))
+        print(json.dumps(plain(result.rows), indent=2))
     else:
         print(result.markdown_table())
         print(f"\nfiles in {args.out}/ ({result.runtime_s:.0f} s)")

@@ -1,21 +1,12 @@
 """Discrete LQR on the linearised UTM-01 and its LQG version with a steady-state Kalman filter.
 
-Vehicle model (continuous, on a rigid guideway, about the static equilibrium of
-:func:`maglev_env.vehicle.utm01_model`):
-
-    M q'' + C q' + K q = E_g^T diag(k_p) rho + A_w f_w + E_u^T F_lim a,
-
-with M, C, K of ``rigid_guideway_matrices`` (Kwon et al. 2008, Eq. 4 / Boxes IV-VIII, primary
-elements included), a the normalised action (force / F_lim) entering the primary elements it
-drives (vertical magnets: E_u = ez, guidance: ey; :mod:`maglev_env.coupled`, Eq. 10 with
-G^T u), rho the rail position under each controlled primary element (guideway motion plus
-irregularity; the gap deviation is g = rho - E_g q) and f_w the aerodynamic side force, lift,
-roll and yaw moment on the cabin (Eq. 8-9, through ``aero_map``). The guideway damping term
-c_p rho' (bridge only) is left out.
+Vehicle model: the continuous rigid-guideway model of :mod:`maglev_env.estimation` (its module
+docstring: M q'' + C q' + K q = E_g^T diag(k_p) rho + A_w f_w + E_u^T F_lim a, rho the rail
+position under each controlled primary element, g = rho - E_g q the gap deviation).
 
 Design. The LQR acts on the displacement relative to the static response to the rail,
 q~ = q - S rho with S = K^-1 E_g^T diag(k_p): a still rail costs no force, the vehicle follows
-the guideway at zero frequency (it must: physics.md section 6) and the rail motion enters
+the guideway at zero frequency (it must: docs/physics.md) and the rail motion enters
 M q~'' + C q~' + K q~ = E_u^T F_lim a + A_w f_w - M S rho'' - C S rho' as the disturbance to
 reject. The gap is g = -E_g q~ + (I - E_g S) rho; the second term, a rail twist redistributed by
 the secondary suspension (of order k_s / k_v = 4 %), is left out of the design. The discrete

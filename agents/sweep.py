@@ -85,6 +85,8 @@ from typing import Any, NoReturn
 import numpy as np
 import yaml
 
+from .benchmark import plain
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SWEEP_KIND = "sweep"  # the marker kind of a sweep output folder (maglev_env.fileio)
 TOP_KEYS = (
@@ -484,7 +486,7 @@ def check_entry(sweep: Sweep, entry: Mapping[str, Any], what: str) -> None:
 
     with tempfile.TemporaryDirectory(prefix="sweep-check-") as tmp:
         path = Path(tmp) / "hyperparams.yml"
-        path.write_text(yaml.safe_dump({sweep.env_id: _plain(entry)}, sort_keys=False))
+        path.write_text(yaml.safe_dump({sweep.env_id: plain(entry)}, sort_keys=False))
         try:
             resolve(TrainArgs(algo=sweep.algo, env_id=sweep.env_id, config=path))
         except (ValueError, FileNotFoundError) as exc:
@@ -533,7 +535,7 @@ def make_plan(sweep: Sweep) -> dict[str, Any]:
             "scenarios": sweep.scenarios,
             "episodes": sweep.episodes,
             "seed": sweep.benchmark_seed,
-            "env_kwargs": _plain(sweep.benchmark_env_kwargs),
+            "env_kwargs": plain(sweep.benchmark_env_kwargs),
         },
     }
     if sweep.search is None:
@@ -542,12 +544,12 @@ def make_plan(sweep: Sweep) -> dict[str, Any]:
             cid = config_id(i, params)
             entry = entry_for(base, params)
             check_entry(sweep, entry, f"configuration {cid} ({params_label(params)})")
-            configs[cid] = {"params": _plain(params), "entry": _plain(entry)}
+            configs[cid] = {"params": plain(params), "entry": plain(entry)}
         plan.update(mode="grid", configs=configs)
     else:
         for corner in _search_corners(sweep.search["space"]):
             check_entry(sweep, entry_for(base, corner), f"search.space at {params_label(corner)}")
-        plan.update(mode="search", base_entry=_plain(base), search=sweep.search)
+        plan.update(mode="search", base_entry=plain(base), search=sweep.search)
     return plan
 
 
@@ -559,23 +561,6 @@ def n_trials(plan: Mapping[str, Any]) -> int:
     if plan["mode"] == "grid":
         return len(plan["configs"]) * len(plan["seeds"])
     return int(plan["search"]["num_samples"])
-
-
-def _plain(obj: Any) -> Any:
-    """JSON/YAML-safe copies: tuples as lists, numpy scalars as numbers, NaN as null."""
-    if isinstance(obj, Mapping):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
 
 
 # -- one trial (runs in a Ray worker) ----------------------------------------------------------
@@ -642,7 +627,7 @@ def _check_run_config(
         expected[key if top in RUN_KEYS else f"hyperparams.{key}"] = value
     for key, value in expected.items():
         got = get_dotted(cfg, key)
-        if _plain(got) != _plain(value) and not (not got and not value):
+        if plain(got) != plain(value) and not (not got and not value):
             raise TrialError(
                 f"{run}/config.yml records {key} = {got!r}, the sweep asked for {value!r}"
             )
@@ -674,7 +659,7 @@ def train_and_score(
 
     folder = out / "trials" / cid / f"seed{seed}"
     record_path = folder / "result.json"
-    key = _plain(
+    key = plain(
         {
             "algo": plan["algo"],
             "env_id": plan["env_id"],
@@ -695,7 +680,7 @@ def train_and_score(
         shutil.rmtree(folder)
     folder.mkdir(parents=True)
     hp = folder / "hyperparams.yml"
-    atomic_write_text(hp, yaml.safe_dump({plan["env_id"]: _plain(entry)}, sort_keys=False))
+    atomic_write_text(hp, yaml.safe_dump({plan["env_id"]: plain(entry)}, sort_keys=False))
     run = folder / "run"
     log = folder / "train.log"
     started = time.time()
@@ -718,7 +703,7 @@ def train_and_score(
     record = {
         "key": key,
         "config": cid,
-        "params": _plain(params),
+        "params": plain(params),
         "seed": seed,
         "train_wall_s": float(training["wall_time_s"]),
         "timesteps": int(training["timesteps"]),
@@ -757,7 +742,7 @@ def _score(plan: Mapping[str, Any], run: Path, out: Path) -> list[dict[str, Any]
     if result.unavailable:
         u = result.unavailable[0]
         raise TrialError(f"benchmark of {run}: {u['controller']} on {u['scenario']}: {u['error']}")
-    return _plain(result.rows)
+    return plain(result.rows)
 
 
 def trial_config(
@@ -768,7 +753,7 @@ def trial_config(
         cid = str(config["config"])
         spec = plan["configs"][cid]
         return cid, spec["params"], spec["entry"], [int(config["seed"])]
-    params = {k: _plain(config[k]) for k in plan["search"]["space"]}
+    params = {k: plain(config[k]) for k in plan["search"]["space"]}
     return config_id(None, params), params, entry_for(plan["base_entry"], params), plan["seeds"]
 
 
@@ -988,7 +973,7 @@ def run_sweep(
             cfg = result.config or {}
             failures.append(
                 {
-                    "config": cfg.get("config", _plain(cfg)),
+                    "config": cfg.get("config", plain(cfg)),
                     "seed": cfg.get("seed"),
                     "error": _error_line(result.error),
                 }
@@ -1104,7 +1089,7 @@ def config_tables(
             wk_ci = (g or {}).get("cabin_vertical_awk_ci95") or [None, None]
             red_ci = (g or {}).get("vertical_awk_reduction_pct_ci95") or [None, None]
             table.append(
-                _plain(
+                plain(
                     {
                         "config": cid,
                         "scenario": sc,
@@ -1143,7 +1128,7 @@ def config_tables(
                 "label": params_label(params.get(cid, {})),
                 "seeds_finished": [r["seed"] for r in recs],
                 "failures": fails,
-                "summary": _plain(
+                "summary": plain(
                     {
                         "reduction_pct": red[0],
                         "reduction_lo": red[1],
@@ -1376,7 +1361,7 @@ def write_results(
         "failures": list(failures),
         "trials": [{k: v for k, v in r.items() if k != "key"} for r in records],
     }
-    atomic_write_text(out / "results.json", json.dumps(_plain(data), indent=2) + "\n")
+    atomic_write_text(out / "results.json", json.dumps(plain(data), indent=2) + "\n")
     if tables:
         plot_reductions(tables, out / "reduction.png")
     return text

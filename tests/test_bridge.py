@@ -7,7 +7,7 @@
 - sprung mass on a beam (Biggs 1964; Yang and Yau 1997) through CoupledSystem, against an
   independent solve_ivp solution and the published figures;
 - the paper's suspension bridge (Kwon et al. 2008, Table 1), nodal load projection, and the
-  Theodorsen flat-plate derivatives and aerodynamic damping (physics.md section 4).
+  Theodorsen flat-plate derivatives and aerodynamic damping (Theodorsen 1935, Scanlan convention).
 """
 
 from __future__ import annotations
@@ -417,7 +417,7 @@ def test_newmark_moving_force_matches_fryba(fryba_beam: ModalBridge, alpha: floa
 SPRUNG_MASS_KG = 5750.0
 SPRUNG_STIFFNESS_N_M = 1.595e6
 SPRUNG_SPEED_M_S = 100.0 / 3.6
-SPRUNG_MODES = 5  # physics.md: the acceleration needs at least 3
+SPRUNG_MODES = 5  # the midspan acceleration converges slowly in modes: 3 at least, 5 here
 
 
 def sprung_mass_reference(n_modes: int) -> tuple[float, float]:
@@ -713,7 +713,7 @@ def test_flat_plate_check_values(reduced_velocity: float, expected: dict[str, fl
     h1, a2, p1 = flat_plate_derivatives(big_k, drag_coefficient=0.15)
     got = {"F": float(f), "G": float(g), "H1": float(h1), "A2": float(a2)}
     for name, value in expected.items():
-        # physics.md quotes 3-4 significant digits: half a unit of the last one.
+        # The check values have 3-4 significant digits: half a unit of the last one.
         digits = len(str(value).split(".")[1])
         assert got[name] == pytest.approx(value, abs=0.5 * 10.0**-digits), name
     assert float(p1) == pytest.approx(-2.0 * 0.15 / big_k, rel=1e-15)

@@ -18,21 +18,21 @@ def _frequency(name: str, params: VehicleParams = UTM01) -> float:
 
 
 def test_vertical_fundamental_matches_paper() -> None:
-    # Paper section 4.1: 0.97 Hz vertical; the issue allows 3 %. Bogies on the flexible primary
-    # bring it to about 0.95 Hz (physics.md section 2).
+    # Paper section 4.1: 0.97 Hz vertical, within 3 %. Bogies on the flexible primary bring it
+    # to about 0.95 Hz (the cabin on the secondary alone: 0.972 Hz, the test below).
     assert _frequency("cabin heave") == pytest.approx(0.97, rel=0.03)
 
 
 def test_transverse_fundamental_matches_paper() -> None:
     # 2.30 Hz: k_h is calibrated on it with the Box V sway mass, so this checks the calibration
-    # and that sway is a clean mode of the assembled matrices (within the issue's 3 %).
+    # and that sway is a clean mode of the assembled matrices (within 3 %).
     assert _frequency("cabin sway") == pytest.approx(2.30, rel=0.03)
     assert UTM01.k_h == pytest.approx(7.456e5, rel=1e-3)
 
 
 def test_heave_with_rigid_primary_is_the_secondary_closed_form() -> None:
     # With the EMS infinitely stiff the cabin rides on 6 k_s alone: sqrt(6 k_s / m_c) / 2 pi =
-    # 0.972 Hz (physics.md section 2). 1e-4 relative: k_v = 1e12 leaves a 1e-7 series compliance.
+    # 0.972 Hz (Table 2 values). 1e-4 relative: k_v = 1e12 leaves a 1e-7 series compliance.
     stiff = VehicleParams(primary_vertical_stiffness_n_m=1e12)
     expected = math.sqrt(6 * 75300.0 / 12120.0) / (2 * math.pi)
     assert _frequency("cabin heave", stiff) == pytest.approx(expected, rel=1e-4)

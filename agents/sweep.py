@@ -1470,8 +1470,6 @@ def _require_tune(plan: Mapping[str, Any]) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    for key, value in THREAD_ENV.items():
-        os.environ.setdefault(key, value)
     argv_list = list(sys.argv[1:] if argv is None else argv)
     command = " ".join([PROG, *argv_list])
     start = time.monotonic()

@@ -97,12 +97,16 @@ def test_configurations_merge_the_overrides_and_set_dotted_keys(tmp_path: Path) 
 
 
 def test_the_committed_sweep_files_check(capsys: pytest.CaptureFixture[str]) -> None:
+    before = dict(os.environ)
     for path in sorted((ROOT / "agents" / "sweeps").glob("*.yml")):
         assert sw.main([str(path), "--check"]) == 0, path
     out = capsys.readouterr().out
     assert "reward_weights: PPO on MaglevGround-v1, seeds 0, 1, 2, 6 trial(s)" in out
     assert sw.main(["--quick", "--check"]) == 0
     assert "4 trial(s)" in capsys.readouterr().out
+    # The trials get one thread each through their own environment, not the caller's: a
+    # NUMBA_NUM_THREADS left behind would reach every later child process of the caller.
+    assert dict(os.environ) == before
 
 
 def test_a_search_space_becomes_tune_domains(tmp_path: Path) -> None:

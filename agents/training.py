@@ -16,6 +16,13 @@ A run folder holds everything needed to reuse and to reproduce the run:
 - ``learning_curve.png``: training episode returns and evaluation returns against steps;
 - ``.maglev_run``: the marker (maglev_env.fileio) that lets ``--overwrite`` replace the folder.
 
+A curriculum: the entry's ``stages``, a list of ``{timesteps: N, env_kwargs: {...}}``, trains the
+first N steps on the environment arguments of each stage in turn (set over the entry's
+``env_kwargs``; for example calm crossings first, so that the ride is learnt before the gusts),
+and the rest of ``total_timesteps`` on the entry's own. The vehicles, the normaliser's
+statistics and the step count carry over from one stage to the next; evaluation is the same
+throughout.
+
 Every argument is checked before anything is written. Every file is written atomically (a
 temporary file renamed over the old one), so an interrupted run never leaves a truncated one. A
 new run folder is written in place; an existing one replaced with ``overwrite`` is only
@@ -86,6 +93,7 @@ RUN_KEYS = (
     "action_noise",
     "base",
     "residual_scale",
+    "stages",
 )
 # Arguments of the algorithm classes that train() sets itself.
 _SET_BY_TRAIN = ("self", "env", "seed", "device", "tensorboard_log", "verbose", "_init_setup_model")
@@ -331,6 +339,7 @@ def resolve(args: TrainArgs) -> dict[str, Any]:
     total = args.total_timesteps or _positive_int(
         run.get("total_timesteps", 100_000), "total_timesteps", source
     )
+    stages = _check_stages(run.get("stages"), env_kwargs, total, args.env_id, source)
     eval_freq = _positive_int(run.get("eval_freq", 50_000), "eval_freq", source)
     base = run.get("base")
     scale = run.get("residual_scale", 1.0)
@@ -349,6 +358,7 @@ def resolve(args: TrainArgs) -> dict[str, Any]:
         "total_timesteps": total,
         "env_kwargs": env_kwargs,
         "eval_env_kwargs": eval_kwargs,
+        "stages": stages,
         "normalize": _check_normalize(run.get("normalize"), source),
         "eval_freq": eval_freq,
         "n_eval_episodes": _positive_int(run.get("n_eval_episodes", 2), "n_eval_episodes", source),
@@ -364,6 +374,36 @@ def resolve(args: TrainArgs) -> dict[str, Any]:
         "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
         "versions": _versions(),
     }
+
+
+def _check_stages(
+    value: Any, env_kwargs: dict[str, Any], total: int, env_id: str, source: str
+) -> list[dict[str, Any]]:
+    """The curriculum stages, each with its full environment arguments (config.yml)."""
+    if value is None:
+        return []
+    if not isinstance(value, list) or not value:
+        raise ValueError(f"{source}: stages must be a non-empty list, got {value!r}")
+    stages = []
+    for i, stage in enumerate(value):
+        name = f"stages[{i}]"
+        stage = _mapping(stage, name, source)
+        unknown = set(stage) - {"timesteps", "env_kwargs"}
+        if unknown:
+            raise ValueError(
+                f"{source}: {name} takes timesteps and env_kwargs, got {sorted(unknown)}"
+            )
+        steps = _positive_int(stage.get("timesteps"), f"{name}.timesteps", source)
+        kwargs = {**env_kwargs, **_mapping(stage.get("env_kwargs"), f"{name}.env_kwargs", source)}
+        _check_env_kwargs(kwargs, env_id, f"{name}.env_kwargs")
+        stages.append({"timesteps": steps, "env_kwargs": kwargs})
+    staged = sum(st["timesteps"] for st in stages)
+    if staged >= total:
+        raise ValueError(
+            f"{source}: the stages take {staged} steps, which leaves none of total_timesteps "
+            f"({total}) for the last stage; total_timesteps must be > {staged}"
+        )
+    return stages
 
 
 def _shown(path: Path) -> str:
@@ -718,12 +758,7 @@ def _run(
         # TrainingInterrupted comes from inside an evaluation: the model is as after its last
         # update.
         with contextlib.suppress(TrainingInterrupted):
-            model.learn(
-                cfg["total_timesteps"],
-                callback=callbacks,
-                progress_bar=args.progress_bar,
-                tb_log_name=cfg["algo"],
-            )
+            _learn_stages(cfg, args, model, venv, callbacks, signals)
         wall = time.perf_counter() - start
         final = "final_model" if signals.received is None else "interrupted_model"
         if signals.received is not None:
@@ -762,6 +797,60 @@ def _run(
         except (OutputFolderError, FileExistsError) as exc:
             raise OutputFolderError(f"{exc}; the new run is kept in {folder}") from None
         replace_folder(folder, out)
+
+
+def _learn_stages(
+    cfg: dict[str, Any],
+    args: TrainArgs,
+    model: Any,
+    venv: Any,
+    callbacks: Any,
+    signals: _Signals,
+) -> None:
+    """Learn through the curriculum stages, then on ``venv``, whose normaliser ends with the
+    statistics of the last stage learnt.
+
+    Each stage's vehicles are new (seeded as the run's), its normaliser continues the
+    statistics of the one before, and the step count runs on (``reset_num_timesteps=False``).
+    """
+    plan = [*cfg["stages"], {"timesteps": cfg["total_timesteps"], "env_kwargs": None}]
+    current, done = venv, 0
+    try:
+        for i, stage in enumerate(plan):
+            last = stage["env_kwargs"] is None
+            if i > 0 or not last:
+                new = venv if last else _stage_env(cfg, stage["env_kwargs"])
+                if cfg["normalize"]:
+                    new.obs_rms, new.ret_rms = current.obs_rms.copy(), current.ret_rms.copy()
+                if current is not venv:
+                    current.close()
+                current = new
+                model.set_env(current)  # the next learn() resets the new vehicles
+            steps = cfg["total_timesteps"] - done if last else stage["timesteps"]
+            if steps > 0:
+                model.learn(
+                    steps,
+                    callback=callbacks,
+                    progress_bar=args.progress_bar,
+                    tb_log_name=cfg["algo"],
+                    reset_num_timesteps=i == 0,
+                )
+            done = int(model.num_timesteps)
+            if signals.received is not None:
+                break
+    finally:
+        if current is not venv:
+            # Interrupted in a stage: its normaliser is the one to save with the model.
+            if cfg["normalize"]:
+                venv.obs_rms, venv.ret_rms = current.obs_rms.copy(), current.ret_rms.copy()
+            current.close()
+
+
+def _stage_env(cfg: dict[str, Any], env_kwargs: dict[str, Any]) -> Any:
+    residual = {"base": cfg["base"], "residual_scale": cfg["residual_scale"]}
+    return make_vec_env(
+        cfg["env_id"], env_kwargs, cfg["n_envs"], cfg["seed"], cfg["normalize"], **residual
+    )
 
 
 class _EpisodeLog:

@@ -382,3 +382,74 @@ def test_config_records_the_registered_arguments_of_the_version() -> None:
     assert (old["env_kwargs"]["w_gap"], old["env_kwargs"]["w_effort"]) == (0.5, 0.05)
     assert "w_gap" not in new["env_kwargs"]  # the current TaskConfig defaults apply
     assert new["env_id"] == "MaglevGround-v1"
+
+
+def test_stages_train_on_each_stage_s_environment_in_turn(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    config = tmp_path / "hp.yml"
+    config.write_text(
+        "MaglevGround-v1:\n"
+        "  n_envs: 2\n  total_timesteps: 96\n  n_steps: 16\n  batch_size: 32\n  n_epochs: 1\n"
+        "  normalize: {norm_obs: true, norm_reward: true}\n"
+        "  env_kwargs: {wind_speed: 15.0, observation: estimate}\n"
+        "  eval_freq: 1000\n"
+        "  stages: [{timesteps: 32, env_kwargs: {wind_speed: 0.0}},"
+        " {timesteps: 32, env_kwargs: {wind_speed: 5.0}}]\n"
+    )
+    # Every reset of a training vehicle, with the vec env it belongs to, in the order it came.
+    from agents.sb3_vec_env import MaglevSB3VecEnv
+
+    resets: list[tuple[MaglevSB3VecEnv, float]] = []  # the envs held: ids stay unique
+
+    reset_member = MaglevSB3VecEnv._reset_member
+
+    def spy(self: MaglevSB3VecEnv, i: int) -> np.ndarray:
+        obs = reset_member(self, i)
+        if self.reseed is None:  # training vehicles (evaluation reseeds)
+            resets.append((self, self.reset_infos[i]["wind_speed"]))
+        return obs
+
+    monkeypatch.setattr(MaglevSB3VecEnv, "_reset_member", spy)
+    out = tmp_path / "run"
+    code, err = _main(
+        capsys, "--config", str(config), "--env-id", "MaglevGround-v1", "--out", str(out)
+    )
+    assert code == 0, err
+    cfg = yaml.safe_load((out / "config.yml").read_text())
+    assert [st["env_kwargs"]["wind_speed"] for st in cfg["stages"]] == [0.0, 5.0]
+    # The entry's other arguments hold in the stages (stage arguments are set over them).
+    assert all(st["env_kwargs"]["observation"] == "estimate" for st in cfg["stages"])
+    # Three vec envs, learnt on in turn: calm, 5 m/s, then the entry's 15 m/s.
+    winds: dict[int, set[float]] = {}
+    order: list[int] = []
+    for env, wind in resets:
+        winds.setdefault(id(env), set()).add(wind)
+        if id(env) not in order:
+            order.append(id(env))
+    assert [winds[e] for e in order] == [{0.0}, {5.0}, {15.0}]
+    assert json.loads((out / "training.json").read_text())["timesteps"] >= 96
+    # The normaliser carries over: its count is that of every stage's steps.
+    stats = np.load(out / "vecnormalize.npz")
+    assert float(stats["count"]) >= 96
+
+
+@pytest.mark.parametrize(
+    ("stages", "needle"),
+    [
+        ("[]", "stages must be a non-empty list"),
+        ("[{timesteps: 0}]", "stages[0].timesteps"),
+        ("[{timesteps: 10, wind: 1}]", "stages[0] takes timesteps and env_kwargs"),
+        ("[{timesteps: 10, env_kwargs: {wind_speed: 99}}]", "stages[0].env_kwargs"),
+        ("[{timesteps: 500}]", "total_timesteps must be > 500"),
+    ],
+)
+def test_bad_stages_give_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], stages: str, needle: str
+) -> None:
+    config = tmp_path / "hp.yml"
+    config.write_text(f"MaglevBridge-v1:\n  total_timesteps: 300\n  stages: {stages}\n")
+    out = tmp_path / "run"
+    code, err = _main(capsys, "--config", str(config), "--out", str(out))
+    assert code == 2 and needle in err and err.count("\n") == 1, err
+    assert not out.exists()

@@ -19,12 +19,10 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from maglev_env.bridge import ModalBridge
+from maglev_env.control.residual import Controller, check_residual, combine, make_base
 from maglev_env.envs import MaglevBridgeEnv
 from maglev_env.envs.maglev_bridge import REWARD_TERMS, _check_action, _config
 from maglev_env.task import SuspensionTask
-
-from .controllers import Controller
-from .residual import check_residual, combine, make_base
 
 
 class MaglevSB3VecEnv(VecEnv):
@@ -35,8 +33,10 @@ class MaglevSB3VecEnv(VecEnv):
         on_bridge: ``MaglevBridge-v0`` (True) or ``MaglevGround-v0`` (False) task.
         max_episode_steps: optional truncation in control steps (besides the end of the route).
         bridge: modal data of another bridge.
-        base: name of a base controller (:data:`agents.residual.BASES`) whose action the
-            agent's action is added to (a residual policy), or None: the agent's action alone.
+        base: name of a base controller (:data:`maglev_env.control.BASES`) whose action the
+            agent's action is added to (a residual policy), or None: the agent's action alone;
+            the same sum as the ``base`` argument of :class:`~maglev_env.envs.MaglevBridgeEnv`,
+            so a policy trained here runs on ``gymnasium.make(env_id, base=...)``.
         residual_scale: factor on the agent's action when it is added to the base's.
         reseed: if given, every ``reset()`` seeds the members ``reseed + i`` again, so that
             repeated evaluations run the same crossings (the autoresets within go on from
@@ -71,6 +71,7 @@ class MaglevSB3VecEnv(VecEnv):
         super().__init__(num_envs, obs_space, act_space)
         self.max_episode_steps = max_episode_steps
         self.env_kwargs = dict(kwargs, on_bridge=on_bridge)
+        self.base_name = base
         self.rngs: list[np.random.Generator | None] = [None] * num_envs
         self._steps = np.zeros(num_envs, dtype=np.int64)
         self._actions: np.ndarray | None = None
@@ -173,5 +174,8 @@ class MaglevSB3VecEnv(VecEnv):
         return [False for _ in self._get_indices(indices)]
 
     def make_single_env(self) -> MaglevBridgeEnv:
-        """A single environment with the same arguments (for evaluation or rendering)."""
-        return MaglevBridgeEnv(**self.env_kwargs)
+        """A single environment with the same arguments and base (for evaluation or
+        rendering): the same policy actions drive it as they drive a member here."""
+        return MaglevBridgeEnv(
+            base=self.base_name, residual_scale=self.residual_scale, **self.env_kwargs
+        )

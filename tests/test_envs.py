@@ -62,6 +62,9 @@ def test_gymnasium_checker_without_warnings(env_id: str) -> None:
         {"control": "heave+guidance"},
         {"observation": "full"},
         {"history": 3, "sensor_noise_std": 0.1},
+        {"base": "skyhook", "residual_scale": 0.5},
+        {"base": "lqg", "control": "heave+guidance"},
+        {"base": "skyhook", "observation": "estimate"},
     ],
 )
 def test_gymnasium_checker_variants(kwargs: dict) -> None:
@@ -72,11 +75,12 @@ def test_gymnasium_checker_variants(kwargs: dict) -> None:
         check_env(MaglevBridgeEnv(**kwargs), skip_render_check=True)
 
 
-def test_sb3_checker_without_warnings() -> None:
+@pytest.mark.parametrize("kwargs", [{}, {"base": "skyhook"}, {"base": "lqg"}])
+def test_sb3_checker_without_warnings(kwargs: dict) -> None:
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        sb3_checker.check_env(MaglevBridgeEnv(), warn=True)
+        sb3_checker.check_env(MaglevBridgeEnv(**kwargs), warn=True)
 
 
 def test_make_step_and_spaces() -> None:
@@ -226,8 +230,10 @@ def test_make_vec_uses_the_native_vector_env() -> None:
     assert not ground.unwrapped.task.config.on_bridge
 
 
-def test_pickle_and_deepcopy_round_trip() -> None:
-    env = MaglevBridgeEnv(wind_speed=10.0)
+@pytest.mark.parametrize("kwargs", [{}, {"base": "lqg"}])
+def test_pickle_and_deepcopy_round_trip(kwargs: dict) -> None:
+    # With a base, the copy carries the controller's state (its filters and integrators).
+    env = MaglevBridgeEnv(wind_speed=10.0, **kwargs)
     env.reset(seed=2)
     for _ in range(20):
         env.step(np.full(6, 0.1))
@@ -254,6 +260,10 @@ def test_pickle_and_deepcopy_round_trip() -> None:
         ({"gap_limit_m": 0.05}, "gap_limit_m"),
         ({"warp_drive": True}, "warp_drive"),
         ({"render_mode": "human"}, "render_mode"),
+        ({"base": "pid"}, "base must be one of"),
+        ({"base": "skyhook", "residual_scale": 0.0}, "residual_scale"),
+        ({"base": "skyhook", "residual_scale": float("nan")}, "residual_scale"),
+        ({"base": "skyhook", "observation": "full"}, "base='skyhook' cannot run"),
     ],
 )
 def test_bad_arguments_raise(kwargs: dict, needle: str) -> None:

@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 PACKAGE = Path(__file__).resolve().parents[1] / "maglev_env"
 # The environments and the speed bench measure Gymnasium environments; everything else is core.
 NOT_CORE = {"bench.py"}
@@ -23,11 +25,31 @@ def _imports(path: Path) -> set[str]:
 
 
 def test_physics_core_never_imports_gymnasium_or_torch() -> None:
+    # The classical controllers (control/) are core too: the residual base the environments
+    # build must not tie them to gymnasium.
     core = [p for p in PACKAGE.glob("*.py") if p.name not in NOT_CORE]
-    assert len(core) > 10
+    control = sorted((PACKAGE / "control").glob("*.py"))
+    assert len(core) > 10 and len(control) >= 4
+    core += control
     for path in core:
         bad = _imports(path) & {"gymnasium", "gym", "torch", "stable_baselines3"}
         assert not bad, f"{path.name} imports {sorted(bad)}"
+
+
+def test_controllers_are_installed_with_the_package() -> None:
+    # A policy trained on a base needs its controller wherever the environment is installed:
+    # the agents/ modules are re-exports of the package's.
+    tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
+    find_packages = pytest.importorskip("setuptools").find_packages
+    from agents import lqr, residual, skyhook
+    from maglev_env import control
+
+    config = tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text())
+    include = config["tool"]["setuptools"]["packages"]["find"]["include"]
+    assert "maglev_env.control" in find_packages(str(PACKAGE.parent), include=include)
+    assert skyhook.SkyhookController is control.SkyhookController
+    assert lqr.LQGController is control.LQGController
+    assert residual.make_base is control.make_base
 
 
 def test_importing_the_package_does_not_import_torch() -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import gymnasium
 import numpy as np
 import pytest
 import yaml
@@ -136,3 +137,93 @@ def test_base_on_the_estimate_observation_reads_the_sensor_channels() -> None:
             np.testing.assert_array_equal(a_est.act(o_est), act)
             o_est, *_ = est.step(act)
             o_sens, *_ = sens.step(act)
+
+
+# -- the base inside the environments ---------------------------------------------------------
+
+
+def _policy_actions(n: int, seed: int) -> np.ndarray:
+    # Some beyond the box: the residual is clipped before it is scaled, in every env alike.
+    return np.random.default_rng(seed).uniform(-1.5, 1.5, (n, 6)).astype(np.float32)
+
+
+@pytest.mark.parametrize(("base", "scale"), [("skyhook", 0.5), ("lqg", 1.0)])
+def test_env_base_follows_the_sb3_vec_env_base(base: str, scale: float) -> None:
+    # The env with base= is the SB3 adapter's residual sum: the same seed and policy actions
+    # give the same crossing, to its end.
+    from maglev_env.envs import MaglevBridgeEnv
+
+    env = MaglevBridgeEnv(base=base, residual_scale=scale, **KW)
+    venv = MaglevSB3VecEnv(num_envs=1, base=base, residual_scale=scale, **KW)
+    venv.seed(5)
+    v_obs = venv.reset()
+    obs, _ = env.reset(seed=5)
+    np.testing.assert_array_equal(v_obs[0], obs)
+    for t, action in enumerate(_policy_actions(400, 1)):
+        obs, reward, term, trunc, info = env.step(action)
+        v_obs, v_rew, v_done, v_info = venv.step(action[None])
+        assert v_rew[0] == np.float32(reward)
+        assert info["gap_deviation_max"] == v_info[0]["gap_deviation_max"]
+        if term or trunc:
+            assert v_done[0] and t > 50
+            np.testing.assert_array_equal(v_info[0]["terminal_observation"], obs)
+            break
+        np.testing.assert_array_equal(v_obs[0], obs)
+    else:
+        raise AssertionError("the short route did not end")
+
+
+def test_env_base_with_zero_action_is_the_base_controller() -> None:
+    from maglev_env.envs import MaglevBridgeEnv
+
+    env = gymnasium.make("MaglevBridge-v1", base="lqg", wind_speed=10.0)
+    ref = MaglevBridgeEnv(wind_speed=10.0)
+    obs, _ = env.reset(seed=8)
+    ref_obs, _ = ref.reset(seed=8)
+    lqg = make_base("lqg", ref.task.config)
+    for _ in range(60):
+        obs, *_ = env.step(np.zeros(6, dtype=np.float32))
+        ref_obs, *_ = ref.step(lqg.act(ref_obs))
+        np.testing.assert_array_equal(obs, ref_obs)
+    # A reset clears the base's state: the next episode repeats the first.
+    first, _ = env.reset(seed=8)
+    again = [env.step(np.zeros(6, dtype=np.float32))[0] for _ in range(60)]
+    np.testing.assert_array_equal(again[-1], obs)
+    assert first.shape == obs.shape
+
+
+def test_vector_env_base_equals_single_envs_across_an_autoreset() -> None:
+    from maglev_env.envs import MaglevBridgeEnv
+
+    n, scale = 2, 0.8
+    venv = MaglevBridgeVectorEnv(num_envs=n, base="skyhook", residual_scale=scale, **KW)
+    singles = [MaglevBridgeEnv(base="skyhook", residual_scale=scale, **KW) for _ in range(n)]
+    v_obs, _ = venv.reset(seed=20)
+    s_obs = [e.reset(seed=20 + i)[0] for i, e in enumerate(singles)]
+    np.testing.assert_array_equal(v_obs, np.stack(s_obs))
+    actions = _policy_actions(300, 2)
+    ended = 0
+    for action in actions:
+        batch = np.stack([action, -action])
+        v_obs, _, v_term, v_trunc, _ = venv.step(batch)
+        for i, e in enumerate(singles):
+            if e._needs_reset:  # the vector member resets in this step (NEXT_STEP)
+                s_obs[i], _ = e.reset()
+                continue
+            s_obs[i], _, term, trunc, _ = e.step(batch[i])
+            assert bool(v_term[i]) == term and bool(v_trunc[i]) == trunc
+            ended += term or trunc
+        for i, e in enumerate(singles):
+            if not e._needs_reset or v_term[i] or v_trunc[i]:
+                np.testing.assert_array_equal(v_obs[i], s_obs[i])
+    assert ended >= n  # every member ran past one autoreset
+
+
+def test_make_and_make_vec_take_the_base() -> None:
+    env = gymnasium.make("MaglevBridge-v1", base="skyhook", residual_scale=0.3)
+    assert isinstance(env.unwrapped.base, SkyhookController)
+    assert env.unwrapped.residual_scale == 0.3
+    venv = gymnasium.make_vec("MaglevGround-v1", num_envs=2, base="lqg")
+    assert venv.unwrapped.base is not None and venv.unwrapped.base_name == "lqg"
+    with pytest.raises(ValueError, match="residual_scale"):
+        gymnasium.make("MaglevBridge-v1", base="skyhook", residual_scale=5.0)

@@ -12,6 +12,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..bridge import ModalBridge
+from ..control.residual import Controller, check_residual, combine, make_base
 from ..task import REWARD_NAMES, SuspensionTask, TaskConfig
 
 FloatArray = np.ndarray
@@ -85,6 +86,15 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     forces (+1 pushes the vehicle towards +y, to its left). Finite actions outside [-1, 1] are
     clipped to it; a NaN or infinite action raises ``ValueError``. The action is held for the
     whole control step (``control_dt``).
+
+    With ``base="skyhook"`` or ``base="lqg"`` the action is a residual on a classical controller
+    built into the environment (:mod:`maglev_env.control`, its tuned defaults), and the magnets
+    get ``clip(a_base(obs) + residual_scale * clip(action, -1, 1), -1, 1)`` with a_base the
+    base's action on the observation the environment returned last (the raw one, before any
+    normalisation wrapper). An action of zeros then drives the vehicle as the base controller
+    does; a policy trained as a residual on a base runs with ``gymnasium.make(id, base=...)``
+    in any library that runs the environment. The spaces are those without a base; the
+    observation's previous-action channels hold the applied (summed) action.
 
     ## Observation Space
 
@@ -183,6 +193,8 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     | w_comfort_lateral | 1 | factor on the lateral (Wd) comfort part (0: vertical only) |
     | comfort_ref_m_s2, termination_cost | 0.315, 5 | reward scales |
     | terminate_on_band_exit | True | end the episode at a gap band exit (False: evaluation) |
+    | base | None | "skyhook" or "lqg": the action is a residual on that controller |
+    | residual_scale | 1.0 | factor on the action added to the base's, in (0, 2] |
     | simulation | SimulationConfig() | all simulator parameters |
     | bridge | None | ModalBridge of another bridge |
     | render_mode | None | "rgb_array" |
@@ -203,6 +215,8 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
         render_mode: str | None = None,
         bridge: ModalBridge | None = None,
         on_bridge: bool = True,
+        base: str | None = None,
+        residual_scale: float = 1.0,
         **kwargs: Any,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -210,8 +224,13 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
                 f"got {render_mode!r}"
             )
+        check_residual(base, residual_scale)
         self.render_mode = render_mode
         self.task = SuspensionTask(_config(kwargs, on_bridge), 1, bridge)
+        self.base_name = base
+        self.residual_scale = float(residual_scale)
+        self.base: Controller | None = _make_base(base, self.task.config)
+        self._last_obs = np.zeros(0, dtype=np.float32)  # the base's input, set by reset()
         low, high = self.task.observation_bounds()
         self.observation_space = spaces.Box(
             low.astype(np.float32), high.astype(np.float32), dtype=np.float32
@@ -236,13 +255,19 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
             "wind_speed": float(e.wind_speed[0]),
             "load": float(e.load[0]),
         }
-        return obs.astype(np.float32), info
+        obs = obs.astype(np.float32)
+        if self.base is not None:
+            self.base.reset()
+            self._last_obs = obs.copy()
+        return obs, info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (and after an episode ends)")
-        a = _check_action(action, self._action_shape)[None, :]
-        obs, terms, terminated, truncated, gap_max = self._step_task(a)
+        a = _check_action(action, self._action_shape)
+        if self.base is not None:
+            a = combine(self.base.act(self._last_obs), a, self.residual_scale)
+        obs, terms, terminated, truncated, gap_max = self._step_task(a[None, :])
         e = self.task.engine
         info = {k: float(terms[k][0]) for k in REWARD_TERMS}
         reward = sum(info.values())
@@ -256,7 +281,10 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
         self._needs_reset = done_term or done_trunc
         if self._renderer is not None:
             self._renderer.record(self.task)
-        return obs[0].astype(np.float32), reward, done_term, done_trunc, info
+        out = obs[0].astype(np.float32)
+        if self.base is not None:
+            self._last_obs = out.copy()
+        return out, reward, done_term, done_trunc, info
 
     def _step_task(
         self, a: FloatArray
@@ -288,6 +316,17 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
             self._renderer = None
 
 
+def _make_base(base: str | None, config: TaskConfig) -> Controller | None:
+    """The base controller of the ``base`` argument, or None; ValueError if ``config`` does not
+    give it the observation it reads."""
+    if base is None:
+        return None
+    try:
+        return make_base(base, config)
+    except ValueError as exc:
+        raise ValueError(f"base={base!r} cannot run on this configuration: {exc}") from None
+
+
 class MaglevGroundEnv(MaglevBridgeEnv):
     """The :class:`MaglevBridgeEnv` task on a rigid guideway (``MaglevGround-v1``)."""
 
@@ -301,7 +340,8 @@ class MaglevBridgeVectorEnv(VectorEnv):
     ``num_envs`` vehicles, each with its own scenario, roughness, wind field and generator,
     stepped in one batch. Autoreset mode NEXT_STEP: the step after an episode ends resets that
     member (its action is ignored, reward 0, not done). Member i seeded with ``seed + i`` gives
-    the same trajectory as a single environment seeded with ``seed + i``.
+    the same trajectory as a single environment seeded with ``seed + i`` (also with ``base``:
+    each member's base controller state is cleared when it resets).
     """
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -316,6 +356,8 @@ class MaglevBridgeVectorEnv(VectorEnv):
         bridge: ModalBridge | None = None,
         on_bridge: bool = True,
         render_mode: str | None = None,
+        base: str | None = None,
+        residual_scale: float = 1.0,
         **kwargs: Any,
     ) -> None:
         if not (isinstance(num_envs, int) and num_envs >= 1):
@@ -328,9 +370,14 @@ class MaglevBridgeVectorEnv(VectorEnv):
             raise ValueError(
                 f"max_episode_steps must be an integer >= 1, got {max_episode_steps!r}"
             )
+        check_residual(base, residual_scale)
         self.num_envs = num_envs
         self.max_episode_steps = max_episode_steps
         self.task = SuspensionTask(_config(kwargs, on_bridge), num_envs, bridge)
+        self.base_name = base
+        self.residual_scale = float(residual_scale)
+        self.base: Controller | None = _make_base(base, self.task.config)
+        self._last_obs = np.zeros((num_envs, 0), dtype=np.float32)  # the base's input
         low, high = self.task.observation_bounds()
         self.single_observation_space = spaces.Box(
             low.astype(np.float32), high.astype(np.float32), dtype=np.float32
@@ -375,6 +422,10 @@ class MaglevBridgeVectorEnv(VectorEnv):
             self._obs[i] = self.task.reset_member(i, self.rngs[i], options)
         self._prev_done[:] = False
         self._steps[:] = 0
+        obs = self._obs.astype(np.float32)
+        if self.base is not None:
+            self.base.reset()
+            self._last_obs = obs.copy()
         e = self.task.engine
         infos = {
             "speed_kmh": e.speed_kmh.copy(),
@@ -382,7 +433,7 @@ class MaglevBridgeVectorEnv(VectorEnv):
             "load": e.load.copy(),
         }
         infos.update({f"_{k}": np.ones(self.num_envs, bool) for k in list(infos)})
-        return self._obs.astype(np.float32), infos
+        return obs, infos
 
     def step(
         self, actions: Any
@@ -390,6 +441,8 @@ class MaglevBridgeVectorEnv(VectorEnv):
         if not self.rngs:
             raise RuntimeError("call reset() before step()")
         a = _check_action(actions, (self.num_envs, self.task.n_actions))
+        if self.base is not None:
+            a = combine(self.base.act(self._last_obs), a, self.residual_scale)
         active = ~self._prev_done
         obs, terms, terminated, truncated = self.task.step(a, self.rngs, active)
         self._steps += 1
@@ -405,6 +458,10 @@ class MaglevBridgeVectorEnv(VectorEnv):
             for k in REWARD_TERMS:
                 info[k][i] = 0.0
         info.update({f"_{k}": active.copy() for k in list(info)})
+        if self.base is not None:
+            if self._prev_done.any():
+                self.base.reset(self._prev_done)  # those members started a new episode
+            self._last_obs = obs.astype(np.float32)
         self._prev_done = terminated | truncated
         return (
             obs.astype(np.float32),

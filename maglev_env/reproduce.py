@@ -1023,13 +1023,23 @@ def _slope(x: FloatArray, y: FloatArray) -> float:
 def _findings(
     data: StudyData, limit: tuple[FloatArray, FloatArray] | None
 ) -> tuple[list[Finding], dict[tuple[str, float], PsdLimitResult]]:
+    """The paper's findings in its order (sections 1-5), and the PSD limit checks."""
+    out = _bridge_calm_findings(data) + _wind_findings(data)
+    ground, rms_ground = _ground_findings(data)
+    out += ground + _bridge_findings(data, rms_ground)
+    psd, checks = _psd_findings(data, limit)
+    return out + psd, checks
+
+
+def _bridge_calm_findings(data: StudyData) -> list[Finding]:
+    """1. Bridge, no wind: the midspan response and the DMF against speed (Figs. 7-8)."""
+    return [_midspan_growth_finding(data), *_dmf_findings(data)]
+
+
+def _midspan_growth_finding(data: StudyData) -> Finding:
+    """1a. The maximum midspan displacement against speed (Fig. 7)."""
     g = data.grid
     v = np.asarray(g.speeds_kmh)
-    f0 = g.focus_speed_kmh
-    u_max = g.strong_wind
-    out: list[Finding] = []
-
-    # -- 1. bridge, no wind -------------------------------------------------------------------
     disp = _curve(data, "bridge", 0.0, "disp_midspan_max")[0]
     rising = int(np.count_nonzero(np.diff(disp) > 0))
     growth = float(disp[-1] / disp[0]) if v.size >= 2 else math.nan
@@ -1037,31 +1047,32 @@ def _findings(
     # Upper half of the speeds against the lower half: robust to the phase-dependent wiggles.
     halves = float(disp[half:].mean() / disp[:half].mean()) if v.size >= 2 else math.nan
     verdict = _grade(halves, (1.05, math.inf), (1.0, math.inf))
-    out.append(
-        Finding(
-            "1a. Bridge, no wind: midspan response grows with speed (Fig. 7)",
-            "the response of the bridge at mid-span increases gradually with a higher vehicle "
-            "velocity",
-            [
-                "max midspan vertical displacement (mm): "
-                + _speed_list(
-                    v,
-                    [
-                        _fmt_spread(_values(data, "bridge", 0.0, s, "disp_midspan_max"), 1e3)
-                        for s in v
-                    ],
-                ),
-                f"ratio {v[-1]:g} / {v[0]:g} km/h = {_fmt(growth)}; mean over the upper half of "
-                f"the speeds / lower half = {_fmt(halves)}; it rises at {rising} of "
-                f"{v.size - 1} speed steps",
-            ],
-            verdict,
-            "Verdict rule: agrees if the upper half of the speeds gives a mean maximum at least "
-            "5 % above the lower half (partly: above it). The wiggles come from the phase of the "
-            "deck's free vibration when the vehicle leaves the main span.",
-        )
+    return Finding(
+        "1a. Bridge, no wind: midspan response grows with speed (Fig. 7)",
+        "the response of the bridge at mid-span increases gradually with a higher vehicle velocity",
+        [
+            "max midspan vertical displacement (mm): "
+            + _speed_list(
+                v,
+                [_fmt_spread(_values(data, "bridge", 0.0, s, "disp_midspan_max"), 1e3) for s in v],
+            ),
+            f"ratio {v[-1]:g} / {v[0]:g} km/h = {_fmt(growth)}; mean over the upper half of "
+            f"the speeds / lower half = {_fmt(halves)}; it rises at {rising} of "
+            f"{v.size - 1} speed steps",
+        ],
+        verdict,
+        "Verdict rule: agrees if the upper half of the speeds gives a mean maximum at least "
+        "5 % above the lower half (partly: above it). The wiggles come from the phase of the "
+        "deck's free vibration when the vehicle leaves the main span.",
     )
 
+
+def _dmf_findings(data: StudyData) -> list[Finding]:
+    """1b-1d. The DMF at midspan and at the quarter point against speed (Fig. 8)."""
+    g = data.grid
+    v = np.asarray(g.speeds_kmh)
+    f0 = g.focus_speed_kmh
+    out: list[Finding] = []
     dmf_mid = _curve(data, "bridge", 0.0, "dmf_midspan")[0]
     dmf_q = _curve(data, "bridge", 0.0, "dmf_quarter")[0]
     low = v <= 100.0
@@ -1154,8 +1165,16 @@ def _findings(
             "amplification starts at a lower speed, as the paper explains.",
         )
     )
+    return out
 
-    # -- 2. wind alone / wind with vehicle ----------------------------------------------------
+
+def _wind_findings(data: StudyData) -> list[Finding]:
+    """2. The bridge under wind alone (Figs. 9-10) and with the vehicle (Fig. 11)."""
+    g = data.grid
+    v = np.asarray(g.speeds_kmh)
+    f0 = g.focus_speed_kmh
+    u_max = g.strong_wind
+    out: list[Finding] = []
     ua = np.asarray(g.wind_alone_speeds)
     max_mid = _alone(data, "max_midspan")[0]
     max_q = _alone(data, "max_quarter")[0]
@@ -1252,8 +1271,16 @@ def _findings(
             "across speeds otherwise reflects the random wind samples.",
         )
     )
+    return out
 
-    # -- 3. ground ----------------------------------------------------------------------------
+
+def _ground_findings(data: StudyData) -> tuple[list[Finding], FloatArray]:
+    """3. The cabin acceleration on the ground (Figs. 12-13), and the no-wind RMS per speed."""
+    g = data.grid
+    v = np.asarray(g.speeds_kmh)
+    f0 = g.focus_speed_kmh
+    u_max = g.strong_wind
+    out: list[Finding] = []
     rms_g = _curve(data, "ground", 0.0, "rms")[0]
     p_g = _power_exponent(v, rms_g)
     speed_ratio = float(rms_g[-1] / rms_g[0]) if v.size >= 2 else math.nan
@@ -1336,8 +1363,16 @@ def _findings(
             "Its size follows the assumed cabin area, height and coefficient curves (README).",
         )
     )
+    return out, rms_g
 
-    # -- 4. bridge ----------------------------------------------------------------------------
+
+def _bridge_findings(data: StudyData, rms_g: FloatArray) -> list[Finding]:
+    """4. The cabin acceleration on the bridge (Fig. 13); ``rms_g``: the ground's, no wind."""
+    g = data.grid
+    v = np.asarray(g.speeds_kmh)
+    f0 = g.focus_speed_kmh
+    u_max = g.strong_wind
+    out: list[Finding] = []
     rms_b = _curve(data, "bridge", 0.0, "rms")[0]
     p_b = _power_exponent(v, rms_b)
     fit = np.polyfit(v, rms_b, 1) if v.size >= 2 else np.array([math.nan, math.nan])
@@ -1405,8 +1440,22 @@ def _findings(
             "speed dependence is weaker at the strong wind than without wind.",
         )
     )
+    return out
 
-    # -- 5. PSD -------------------------------------------------------------------------------
+
+def _psd_findings(
+    data: StudyData, limit: tuple[FloatArray, FloatArray] | None
+) -> tuple[list[Finding], dict[tuple[str, float], PsdLimitResult]]:
+    """5. The cabin acceleration PSD (Fig. 14), and its limit checks."""
+    limit_finding, checks = _psd_limit_finding(data, limit)
+    return [*_psd_band_findings(data), limit_finding], checks
+
+
+def _psd_band_findings(data: StudyData) -> list[Finding]:
+    """5a-5b. The energy below 1 Hz and the hump near 5 Hz."""
+    g = data.grid
+    f0 = g.focus_speed_kmh
+    out: list[Finding] = []
     low_rows = []
     hump_rows = []
     energy: dict[tuple[str, float], float] = {}
@@ -1517,62 +1566,62 @@ def _findings(
             "zero and move with the speed.",
         )
     )
+    return out
 
+
+def _psd_limit_finding(
+    data: StudyData, limit: tuple[FloatArray, FloatArray] | None
+) -> tuple[Finding, dict[tuple[str, float], PsdLimitResult]]:
+    """5c. The seed-mean PSD against a limit curve, where one is given."""
+    title = "5c. PSD: the passive vehicle on the bridge fails the UTACV criterion (Fig. 14)"
+    paper = (
+        "the simulated accelerations of the maglev fail to satisfy the UTACV criterion "
+        "because of the strong vibration at low frequency range caused by the bridge "
+        "oscillations"
+    )
     checks: dict[tuple[str, float], PsdLimitResult] = {}
     if limit is None:
-        out.append(
-            Finding(
-                "5c. PSD: the passive vehicle on the bridge fails the UTACV criterion (Fig. 14)",
-                "the simulated accelerations of the maglev fail to satisfy the UTACV criterion "
-                "because of the strong vibration at low frequency range caused by the bridge "
-                "oscillations",
-                [
-                    "not checked: no UTACV curve is shipped (its break points are not in the "
-                    "paper's extracted text); pass one with `--limit-curve FILE.csv` "
-                    "(frequency_hz,psd in (m/s^2)^2/Hz)",
-                ],
-                "not assessed (no limit curve given)",
-            )
+        not_checked = (
+            "not checked: no UTACV curve is shipped (its break points are not in the "
+            "paper's extracted text); pass one with `--limit-curve FILE.csv` "
+            "(frequency_hz,psd in (m/s^2)^2/Hz)"
         )
-    else:
-        rows = []
-        for surface in ("ground", "bridge"):
-            for w in g.wind_speeds:
-                f, pxx = data.psd[(surface, w)]
-                res = psd_limit_check(f, pxx.mean(axis=0), *limit)
-                checks[(surface, w)] = res
-                rows.append(
-                    f"{surface} {w:g} m/s: {'passes' if res.passed else 'fails'}, worst ratio "
-                    f"{_fmt(res.worst_ratio)} at {_fmt(res.worst_frequency_hz)} Hz"
-                    + (
-                        ""
-                        if res.passed
-                        else "; exceeds in "
-                        + ", ".join(f"{a:.2g}-{b:.2g} Hz" for a, b in res.exceeding_bands_hz)
-                    )
+        return Finding(title, paper, [not_checked], "not assessed (no limit curve given)"), checks
+    g = data.grid
+    rows = []
+    for surface in ("ground", "bridge"):
+        for w in g.wind_speeds:
+            f, pxx = data.psd[(surface, w)]
+            res = psd_limit_check(f, pxx.mean(axis=0), *limit)
+            checks[(surface, w)] = res
+            rows.append(
+                f"{surface} {w:g} m/s: {'passes' if res.passed else 'fails'}, worst ratio "
+                f"{_fmt(res.worst_ratio)} at {_fmt(res.worst_frequency_hz)} Hz"
+                + (
+                    ""
+                    if res.passed
+                    else "; exceeds in "
+                    + ", ".join(f"{a:.2g}-{b:.2g} Hz" for a, b in res.exceeding_bands_hz)
                 )
-        bridge_checks = [checks[("bridge", w)] for w in g.wind_speeds]
-        fails_low = [(not r.passed) and r.worst_frequency_hz < LOW_BAND_HZ for r in bridge_checks]
-        if all(fails_low):
-            verdict = "agrees"
-        elif any(not r.passed for r in bridge_checks):
-            verdict = "partly"
-        else:
-            verdict = "does not agree"
-        out.append(
-            Finding(
-                "5c. PSD: the passive vehicle on the bridge fails the UTACV criterion (Fig. 14)",
-                "the simulated accelerations of the maglev fail to satisfy the UTACV criterion "
-                "because of the strong vibration at low frequency range caused by the bridge "
-                "oscillations",
-                ["limit check of the seed-mean PSD (`psd_limit_check`): " + rows[0], *rows[1:]],
-                verdict,
-                "Verdict rule: agrees if every bridge case fails with its worst exceedance below "
-                "1 Hz (partly: fails elsewhere). The curve is the one passed with "
-                "--limit-curve, not necessarily the paper's.",
             )
-        )
-    return out, checks
+    bridge_checks = [checks[("bridge", w)] for w in g.wind_speeds]
+    fails_low = [(not r.passed) and r.worst_frequency_hz < LOW_BAND_HZ for r in bridge_checks]
+    if all(fails_low):
+        verdict = "agrees"
+    elif any(not r.passed for r in bridge_checks):
+        verdict = "partly"
+    else:
+        verdict = "does not agree"
+    finding = Finding(
+        title,
+        paper,
+        ["limit check of the seed-mean PSD (`psd_limit_check`): " + rows[0], *rows[1:]],
+        verdict,
+        "Verdict rule: agrees if every bridge case fails with its worst exceedance below "
+        "1 Hz (partly: fails elsewhere). The curve is the one passed with "
+        "--limit-curve, not necessarily the paper's.",
+    )
+    return finding, checks
 
 
 def _observations(data: StudyData) -> list[str]:

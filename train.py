@@ -3,8 +3,10 @@
     python train.py                      # PPO on MaglevBridge-v1 (about 12 min on 2 cores)
     python train.py --algo sac --env-id MaglevGround-v1 --total-timesteps 200000 --seed 1
     python train.py --env-kwargs '{"wind_speed": [0, 30]}' --out runs/windy
+    python train.py --set learning_rate=3e-4 --set policy_kwargs.net_arch.pi=[64,64]
 
-The logic is in agents/training.py; hyperparameters in agents/hyperparams/ALGO.yml.
+The logic is in agents/training.py; hyperparameters in agents/hyperparams/ALGO.yml (``--set``
+overrides one; config.yml records what was set).
 Every argument is checked before anything is written (bad ones: one line, exit status 2).
 SIGINT (Ctrl-C) or SIGTERM stops the training, saves the model so far and exits with status 130
 or 143 without the benchmark.
@@ -17,7 +19,14 @@ import json
 import sys
 from pathlib import Path
 
-from agents.training import ALGOS, ENV_IDS, TrainArgs, TrainingInterrupted, train
+from agents.training import (
+    ALGOS,
+    ENV_IDS,
+    TrainArgs,
+    TrainingInterrupted,
+    parse_overrides,
+    train,
+)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -36,6 +45,15 @@ def _parser() -> argparse.ArgumentParser:
         help="environment steps (default from the hyperparameter file)",
     )
     p.add_argument("--n-envs", type=int, default=None, help="vehicles stepped together")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="set one hyperparameter over the file's entry, repeatable; dotted keys reach "
+        "nested values, values are YAML: --set learning_rate=3e-4 "
+        "--set policy_kwargs.net_arch.pi=[64,64] --set env_kwargs.w_gap=0.1",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--config",
@@ -81,6 +99,10 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError
     except ValueError:
         return _error(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
+    try:
+        overrides = parse_overrides(args.set)
+    except ValueError as exc:
+        return _error(exc)
     if args.total_timesteps is not None and args.total_timesteps < 1:
         return _error(f"--total-timesteps must be >= 1, got {args.total_timesteps}")
     if args.n_envs is not None and args.n_envs < 1:
@@ -102,6 +124,7 @@ def main(argv: list[str] | None = None) -> int:
         progress_bar=not args.no_progress,
         verbose=args.verbose,
         threads=args.threads,
+        overrides=overrides,
     )
     try:
         out = train(targs)

@@ -45,11 +45,14 @@ Without grid and search the sweep trains the one configuration (overrides) on ev
 ``search``, Optuna proposes each configuration (metric: the mean Wk reduction over the
 scenarios and seeds, maximised) and one trial trains all of its seeds in turn. Every
 configuration is checked with train.py's own checks before anything runs; a bad sweep file
-stops with one line naming the key (exit status 2).
+stops with one line naming the key (exit status 2). A trial runs train.py on the hyperparameter
+file with ``--set`` for each value its configuration changes (the overrides, the swept values,
+``total_timesteps``); its ``config.yml`` records them under ``set``, and a trial whose recorded
+hyperparameters differ from the plan (a file changed since) fails.
 
 Output folder (``--out``, default runs/sweeps/NAME): ``sweep.json`` (the resolved plan),
-``trials/CONFIG/seedS/`` (``hyperparams.yml``, the train.py run folder ``run/``, its log
-``train.log``, the benchmark in ``benchmark/`` and ``result.json`` once the trial is done),
+``trials/CONFIG/seedS/`` (the train.py run folder ``run/``, its log ``train.log``, the
+benchmark in ``benchmark/`` and ``result.json`` once the trial is done),
 ``results.md`` / ``results.csv`` / ``results.json`` and ``reduction.png``; Tune's experiment
 state goes to ``--storage`` (default OUT/tune).
 
@@ -58,7 +61,8 @@ same command started again resumes it (``Tuner.restore``): finished trials are n
 interrupted ones start again. A finished trial's ``result.json`` is also reused by any later
 attempt of the same trial. On a cluster (``--address``), the code is shipped to the workers
 (Ray's ``working_dir``), and ``--out`` and ``--storage`` must be paths every node can write
-(a shared file system; ``--storage`` may also be a URI such as s3://bucket/path).
+(a shared file system; ``--storage`` may also be a URI such as s3://bucket/path); a ``config``
+outside the repository must be readable on every node.
 """
 
 from __future__ import annotations
@@ -445,16 +449,85 @@ def grid_configurations(sweep: Sweep) -> list[dict[str, Any]]:
 
 def base_entry(sweep: Sweep) -> dict[str, Any]:
     """The hyperparameter entry of the sweep's environment with the overrides merged in."""
-    from .training import load_hyperparams
+    from .training import zoo_names_to_train
 
+    entry = file_entry(sweep)
     try:
-        entry = load_hyperparams(sweep.algo, sweep.env_id, sweep.config)
-    except (ValueError, FileNotFoundError) as exc:
+        overrides = zoo_names_to_train(sweep.overrides, "overrides")
+    except ValueError as exc:
         raise SweepError(f"{sweep.source}: {exc}") from None
-    entry = deep_merge(entry, sweep.overrides)
+    entry = deep_merge(entry, overrides)
     if sweep.total_timesteps is not None:
         entry["total_timesteps"] = sweep.total_timesteps
     return entry
+
+
+def file_entry(sweep: Sweep) -> dict[str, Any]:
+    """The entry of the sweep's environment in its hyperparameter file, as train.py reads it."""
+    from .training import load_hyperparams
+
+    try:
+        return load_hyperparams(sweep.algo, sweep.env_id, sweep.config)
+    except (ValueError, FileNotFoundError) as exc:
+        raise SweepError(f"{sweep.source}: {exc}") from None
+
+
+_MISSING = object()
+
+
+def overrides_for(base: Mapping[str, Any], entry: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``--set`` values that turn train.py's entry ``base`` into ``entry``: the leaves that
+    differ, by dotted key (a mapping that drops keys of ``base`` is set whole).
+
+    Raises SweepError when ``entry`` lacks a top-level key of ``base`` (``--set`` adds and
+    replaces, it cannot remove).
+    """
+    missing = sorted(map(str, set(base) - set(entry)))
+    if missing:
+        raise SweepError(
+            f"the configuration lacks {missing} of the hyperparameter file's entry: was the "
+            f"file changed since the sweep was planned?"
+        )
+    return _leaf_overrides(base, entry, "")
+
+
+def _leaf_overrides(base: Mapping[str, Any], entry: Mapping[str, Any], prefix: str) -> dict:
+    out: dict[str, Any] = {}
+    for key, value in entry.items():
+        old = base.get(key, _MISSING)
+        if old is not _MISSING and _canonical(plain(old)) == _canonical(plain(value)):
+            continue
+        dotted = f"{prefix}{key}"
+        if (
+            isinstance(value, dict)
+            and isinstance(old, dict)
+            and value
+            and set(old) <= set(value)
+            and not any("." in str(k) for k in value)
+        ):
+            out.update(_leaf_overrides(old, value, dotted + "."))
+        else:
+            out[dotted] = value
+    return out
+
+
+def config_arg(config: Path | None) -> str | None:
+    """The sweep's hyperparameter file as the trials name it: relative to the repository when
+    inside it (a cluster's workers get their own copy of the repository), else as it is."""
+    if config is None:
+        return None
+    try:
+        return str(config.resolve().relative_to(REPO_ROOT))
+    except ValueError:
+        return str(config)
+
+
+def _config_path(plan: Mapping[str, Any]) -> Path | None:
+    config = plan.get("config")
+    if config is None:
+        return None
+    path = Path(config)
+    return path if path.is_absolute() else REPO_ROOT / path
 
 
 def entry_for(base: Mapping[str, Any], params: Mapping[str, Any]) -> dict[str, Any]:
@@ -477,21 +550,20 @@ def _search_corners(space: Mapping[str, Mapping[str, Any]]) -> list[dict[str, An
     return [low, high]
 
 
-def check_entry(sweep: Sweep, entry: Mapping[str, Any], what: str) -> None:
-    """train.py's own checks (agents.training.resolve) of one configuration; writes nothing
-    but a temporary file."""
-    import tempfile
-
+def check_entry(sweep: Sweep, base: Mapping[str, Any], entry: Mapping[str, Any], what: str) -> None:
+    """train.py's own checks (agents.training.resolve) of one configuration, given as the
+    trials give it (``--set`` over the file's entry ``base``); writes nothing."""
     from .training import TrainArgs, resolve
 
-    with tempfile.TemporaryDirectory(prefix="sweep-check-") as tmp:
-        path = Path(tmp) / "hyperparams.yml"
-        path.write_text(yaml.safe_dump({sweep.env_id: plain(entry)}, sort_keys=False))
-        try:
-            resolve(TrainArgs(algo=sweep.algo, env_id=sweep.env_id, config=path))
-        except (ValueError, FileNotFoundError) as exc:
-            message = " ".join(str(exc).replace(str(path), "hyperparameters").split())
-            raise SweepError(f"{sweep.source}: {what}: {message}") from None
+    try:
+        overrides = overrides_for(base, entry)
+        resolve(
+            TrainArgs(
+                algo=sweep.algo, env_id=sweep.env_id, config=sweep.config, overrides=overrides
+            )
+        )
+    except (ValueError, FileNotFoundError, SweepError) as exc:
+        raise SweepError(f"{sweep.source}: {what}: {' '.join(str(exc).split())}") from None
 
 
 def check_benchmark_env_kwargs(sweep: Sweep) -> None:
@@ -525,6 +597,7 @@ def make_plan(sweep: Sweep) -> dict[str, Any]:
     """Everything a trial needs, every configuration checked (JSON-able; its hash names the
     experiment, so the same sweep started again finds its state)."""
     base = base_entry(sweep)
+    in_file = file_entry(sweep)
     check_benchmark_env_kwargs(sweep)
     plan: dict[str, Any] = {
         "name": sweep.name,
@@ -538,17 +611,21 @@ def make_plan(sweep: Sweep) -> dict[str, Any]:
             "env_kwargs": plain(sweep.benchmark_env_kwargs),
         },
     }
+    if sweep.config is not None:  # (absent by default: the plans of older sweeps stay the same)
+        plan["config"] = config_arg(sweep.config)
     if sweep.search is None:
         configs: dict[str, dict[str, Any]] = {}
         for i, params in enumerate(grid_configurations(sweep)):
             cid = config_id(i, params)
             entry = entry_for(base, params)
-            check_entry(sweep, entry, f"configuration {cid} ({params_label(params)})")
+            check_entry(sweep, in_file, entry, f"configuration {cid} ({params_label(params)})")
             configs[cid] = {"params": plain(params), "entry": plain(entry)}
         plan.update(mode="grid", configs=configs)
     else:
         for corner in _search_corners(sweep.search["space"]):
-            check_entry(sweep, entry_for(base, corner), f"search.space at {params_label(corner)}")
+            check_entry(
+                sweep, in_file, entry_for(base, corner), f"search.space at {params_label(corner)}"
+            )
         plan.update(mode="search", base_entry=plain(base), search=sweep.search)
     return plan
 
@@ -580,15 +657,20 @@ _LAUNCHER = (
 )
 
 
-def _train_command(plan: Mapping[str, Any], hp: Path, seed: int, run: Path) -> list[str]:
+def _train_command(
+    plan: Mapping[str, Any], overrides: Mapping[str, Any], seed: int, run: Path
+) -> list[str]:
+    from .training import format_override
+
+    config = _config_path(plan)
     args = [
         str(REPO_ROOT / "train.py"),
         "--algo",
         plan["algo"],
         "--env-id",
         plan["env_id"],
-        "--config",
-        str(hp),
+        *(["--config", str(config)] if config is not None else []),
+        *[f"--set={format_override(k, v)}" for k, v in overrides.items()],
         "--seed",
         str(seed),
         "--out",
@@ -631,6 +713,15 @@ def _check_run_config(
             raise TrialError(
                 f"{run}/config.yml records {key} = {got!r}, the sweep asked for {value!r}"
             )
+    # All of the algorithm's hyperparameters, not only those swept: the hyperparameter file
+    # is read again by every trial.
+    wanted = {k: v for k, v in entry.items() if k not in RUN_KEYS}
+    if _canonical(plain(cfg.get("hyperparams"))) != _canonical(plain(wanted)):
+        raise TrialError(
+            f"{run}/config.yml records the hyperparameters {cfg.get('hyperparams')!r}, the "
+            f"sweep asked for {wanted!r}: was the hyperparameter file changed since the sweep "
+            f"was planned?"
+        )
     return cfg
 
 
@@ -676,18 +767,25 @@ def train_and_score(
         if isinstance(record, dict) and _canonical(record.get("key")) == _canonical(key):
             record["reused"] = True
             return record
+    from .training import load_hyperparams
+
+    try:
+        # The differences from the hyperparameter file, read now (the plan's entry is whole).
+        overrides = overrides_for(
+            load_hyperparams(plan["algo"], plan["env_id"], _config_path(plan)), entry
+        )
+    except (ValueError, FileNotFoundError, SweepError) as exc:
+        raise TrialError(f"hyperparameter file: {exc}") from None
     if folder.exists():
         shutil.rmtree(folder)
     folder.mkdir(parents=True)
-    hp = folder / "hyperparams.yml"
-    atomic_write_text(hp, yaml.safe_dump({plan["env_id"]: plain(entry)}, sort_keys=False))
     run = folder / "run"
     log = folder / "train.log"
     started = time.time()
     env = {**os.environ, **THREAD_ENV}
     with open(log, "w", encoding="utf-8") as fh:
         rc = subprocess.call(
-            _train_command(plan, hp, seed, run),
+            _train_command(plan, overrides, seed, run),
             cwd=REPO_ROOT,
             stdout=fh,
             stderr=subprocess.STDOUT,

@@ -38,11 +38,13 @@ benchmark (agents.benchmark) uses seeds from 1_000_000, never used here.
 from __future__ import annotations
 
 import contextlib
+import copy
 import inspect
 import json
 import math
 import os
 import platform
+import re
 import shutil
 import signal
 import sys
@@ -95,6 +97,14 @@ RUN_KEYS = (
     "residual_scale",
     "stages",
 )
+# The rl-baselines3-zoo's names of run keys: an entry may use either (not both), and is read
+# with the names on the right.
+ZOO_KEYS = {"n_timesteps": "total_timesteps"}
+ZOO_NOISE_KEYS = {"noise_type": "type", "noise_std": "sigma"}
+# The top-level key of a hyperparameter file whose entries (keyed by environment id) hold what
+# only train.py reads: the zoo passes every key of an entry that it does not know to the
+# algorithm, and reads no top-level key but the environment ids.
+TRAIN_ONLY = "train.py"
 # Arguments of the algorithm classes that train() sets itself.
 _SET_BY_TRAIN = ("self", "env", "seed", "device", "tensorboard_log", "verbose", "_init_setup_model")
 
@@ -115,6 +125,8 @@ class TrainArgs:
     progress_bar: bool = True
     verbose: int = 0
     threads: int = 1
+    # ``--set``: dotted key -> value, applied in order over the hyperparameter entry.
+    overrides: dict[str, Any] = field(default_factory=dict)
 
 
 class TrainingInterrupted(Exception):
@@ -182,7 +194,114 @@ def load_hyperparams(algo: str, env_id: str, path: Path | None = None) -> dict[s
         raise ValueError(
             f"{path}: the entry {env_id!r} must be a mapping of hyperparameters, got {entry!r}"
         )
-    return dict(entry)
+    entry = dict(entry)
+    own = data.get(TRAIN_ONLY) or {}
+    if not isinstance(own, dict) or not isinstance(own.get(env_id) or {}, dict):
+        raise ValueError(
+            f"{path}: {TRAIN_ONLY} must map environment ids to mappings of run keys, got {own!r}"
+        )
+    own = dict(own.get(env_id) or {})
+    both = sorted(set(map(str, own)) & set(map(str, entry)))
+    if both:
+        raise ValueError(f"{path}: {both} set both in {env_id} and in {TRAIN_ONLY}.{env_id}")
+    return zoo_names_to_train({**entry, **own}, f"{path} ({env_id})")
+
+
+def zoo_names_to_train(entry: dict[str, Any], source: str) -> dict[str, Any]:
+    """``entry`` with the zoo's names (n_timesteps, noise_type, noise_std) as train.py's."""
+    entry = dict(entry)
+    for zoo, own in ZOO_KEYS.items():
+        if zoo in entry:
+            if own in entry:
+                raise ValueError(f"{source}: give {zoo} (the zoo's name) or {own}, not both")
+            entry[own] = entry.pop(zoo)
+    noise = {own: entry.pop(zoo) for zoo, own in ZOO_NOISE_KEYS.items() if zoo in entry}
+    if noise:
+        if entry.get("action_noise") is not None:
+            raise ValueError(
+                f"{source}: give noise_type and noise_std (the zoo's names) or action_noise, "
+                "not both"
+            )
+        entry["action_noise"] = noise
+    return entry
+
+
+class _ValueLoader(yaml.SafeLoader):
+    """YAML with 1e-4 read as a number (YAML 1.1 wants a dot: 1.0e-4), for ``--set`` values."""
+
+
+class _ValueDumper(yaml.SafeDumper):
+    """Quotes the strings that _ValueLoader would read as numbers."""
+
+
+for _cls in (_ValueLoader, _ValueDumper):
+    _cls.add_implicit_resolver(
+        "tag:yaml.org,2002:float",
+        re.compile(r"^[-+]?(?:[0-9][0-9_]*\.?[0-9_]*|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+        list("-+0123456789."),
+    )
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """``["key=value", ...]`` (train.py's ``--set``) as {dotted key: value}; values are YAML.
+
+    A key given twice keeps its last value, applied where the last one stands.
+    """
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key or any(not part for part in key.split(".")):
+            raise ValueError(
+                f"--set takes KEY=VALUE with a key such as learning_rate or "
+                f"policy_kwargs.net_arch, got {item!r}"
+            )
+        try:
+            value = yaml.load(text, Loader=_ValueLoader)  # a SafeLoader: no objects
+        except yaml.YAMLError as exc:
+            raise ValueError(
+                f"--set {key}: the value {text!r} is not YAML: {_one_line(str(exc))}"
+            ) from None
+        out.pop(key, None)
+        out[key] = value
+    return out
+
+
+def format_override(key: str, value: Any) -> str:
+    """The ``--set`` argument that :func:`parse_overrides` reads back as ``{key: value}``."""
+    text = yaml.dump(
+        _plain(value), Dumper=_ValueDumper, default_flow_style=True, width=1_000_000
+    ).strip()
+    return f"{key}={text.removesuffix('...').strip()}"  # a scalar's end-of-document marker
+
+
+def apply_overrides(entry: dict[str, Any], overrides: dict[str, Any], algo: str) -> dict[str, Any]:
+    """The hyperparameter ``entry`` with the ``--set`` values in it (dotted keys reach into
+    nested mappings, creating missing ones); an unknown top-level key is refused."""
+    allowed = _allowed_hyperparams(algo) | set(RUN_KEYS) | set(ZOO_KEYS) | set(ZOO_NOISE_KEYS)
+    entry = copy.deepcopy(entry)
+    for key, value in overrides.items():
+        parts = key.split(".")
+        if parts[0] in ZOO_NOISE_KEYS:
+            parts = ["action_noise", ZOO_NOISE_KEYS[parts[0]], *parts[1:]]
+        parts[0] = ZOO_KEYS.get(parts[0], parts[0])
+        if parts[0] not in allowed:
+            raise ValueError(
+                f"--set {key}: unknown {algo.upper()} hyperparameter(s) [{parts[0]!r}]; "
+                f"allowed: {sorted(_allowed_hyperparams(algo))}, and the run keys "
+                f"{list(RUN_KEYS)}"
+            )
+        node = entry
+        for i, part in enumerate(parts[:-1]):
+            child = node.get(part)
+            if child is None:
+                child = node[part] = {}
+            if not isinstance(child, dict):
+                where = ".".join(parts[: i + 1])
+                raise ValueError(f"--set {key}: {where} is {child!r}, not a mapping")
+            node = child
+        node[parts[-1]] = copy.deepcopy(value)
+    return entry
 
 
 def _positive_int(value: Any, name: str, source: str) -> int:
@@ -204,10 +323,15 @@ def _mapping(value: Any, name: str, source: str) -> dict[str, Any]:
     return dict(value)
 
 
-def check_hyperparams(algo: str, hyperparams: dict[str, Any], source: str) -> None:
-    """Refuse keys that the algorithm's constructor does not take (typos, another algorithm's)."""
+def _allowed_hyperparams(algo: str) -> set[str]:
     allowed = set(inspect.signature(_algo_class(algo).__init__).parameters) - set(_SET_BY_TRAIN)
     allowed.discard("action_noise")  # built from the run key action_noise
+    return allowed
+
+
+def check_hyperparams(algo: str, hyperparams: dict[str, Any], source: str) -> None:
+    """Refuse keys that the algorithm's constructor does not take (typos, another algorithm's)."""
+    allowed = _allowed_hyperparams(algo)
     unknown = sorted(set(map(str, hyperparams)) - allowed)
     if unknown:
         raise ValueError(
@@ -319,6 +443,11 @@ def resolve(args: TrainArgs) -> dict[str, Any]:
     hp_path = Path(args.config or HYPERPARAMS_DIR / f"{args.algo}.yml")
     hp = load_hyperparams(args.algo, args.env_id, args.config)
     source = f"{hp_path} ({args.env_id})"
+    if not isinstance(args.overrides, dict):
+        raise ValueError(f"overrides must be a mapping, got {args.overrides!r}")
+    if args.overrides:
+        hp = apply_overrides(hp, args.overrides, args.algo)
+        source += " with --set"
     run = {k: hp.pop(k) for k in RUN_KEYS if k in hp}
     check_hyperparams(args.algo, hp, source)
     # The arguments the id's registration passes (v0: its reward weights), then the file's,
@@ -370,6 +499,7 @@ def resolve(args: TrainArgs) -> dict[str, Any]:
         "residual_scale": residual_scale,
         "hyperparams": hp,
         "hyperparams_file": _shown(hp_path),
+        "set": _plain(args.overrides),
         "threads": args.threads,
         "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
         "versions": _versions(),
@@ -697,8 +827,9 @@ def _make_model(cfg: dict[str, Any], venv: Any, verbose: int) -> Any:
             policy, venv, seed=cfg["seed"], device="cpu", verbose=verbose, **hp
         )
     except (TypeError, ValueError, KeyError, AssertionError) as exc:
+        where = " with --set" if cfg["set"] else ""
         raise ValueError(
-            f"{cfg['hyperparams_file']} ({cfg['env_id']}): the {cfg['algo'].upper()} "
+            f"{cfg['hyperparams_file']} ({cfg['env_id']}){where}: the {cfg['algo'].upper()} "
             f"hyperparameters are not accepted: {_one_line(str(exc))}"
         ) from None
 

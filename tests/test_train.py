@@ -453,3 +453,122 @@ def test_bad_stages_give_one_line(
     code, err = _main(capsys, "--config", str(config), "--out", str(out))
     assert code == 2 and needle in err and err.count("\n") == 1, err
     assert not out.exists()
+
+
+def test_set_applies_over_the_file_entry_and_is_recorded(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    sets = [
+        "--set",
+        "learning_rate=3e-4",  # YAML 1.1 would read 3e-4 as a string
+        "--set",
+        "policy_kwargs.net_arch.pi=[16, 16]",
+        "--set",
+        "env_kwargs.w_gap=0.05",
+        "--set",
+        "n_eval_episodes=1",
+    ]
+    done = _train(out, *sets)
+    assert done.returncode == 0, done.stderr[-2000:]
+    cfg = yaml.safe_load((out / "config.yml").read_text())
+    assert cfg["set"] == {
+        "learning_rate": 3e-4,
+        "policy_kwargs.net_arch.pi": [16, 16],
+        "env_kwargs.w_gap": 0.05,
+        "n_eval_episodes": 1,
+    }
+    hp = cfg["hyperparams"]
+    assert hp["learning_rate"] == 3e-4
+    # A dotted key changes that value only: the rest of the file's mapping stays.
+    assert hp["policy_kwargs"] == {
+        "log_std_init": -2.0,
+        "net_arch": {"pi": [16, 16], "vf": [128, 128]},
+    }
+    assert cfg["env_kwargs"]["w_gap"] == 0.05 and cfg["env_kwargs"]["speed_kmh"] == [80.0, 120.0]
+    assert cfg["n_eval_episodes"] == 1
+    # What was trained is what was set.
+    from stable_baselines3 import PPO
+
+    model = PPO.load(out / "final_model.zip", device="cpu")
+    widths = [
+        m.out_features for m in model.policy.mlp_extractor.policy_net if hasattr(m, "out_features")
+    ]
+    assert widths == [16, 16]
+    assert model.learning_rate == 3e-4
+
+
+@pytest.mark.parametrize(
+    ("sets", "needle"),
+    [
+        (["learnin_rate=0.1"], "--set learnin_rate: unknown PPO hyperparameter(s)"),
+        (["learning_rate"], "--set takes KEY=VALUE"),
+        (["policy_kwargs..x=1"], "--set takes KEY=VALUE"),
+        (["n_epochs=[1,"], "--set n_epochs: the value '[1,' is not YAML"),
+        (["policy_kwargs.net_arch.pi.x=1"], "policy_kwargs.net_arch.pi is [128, 128]"),
+        (["n_eval_episodes=two"], "n_eval_episodes must be an integer >= 1"),
+        (["env_kwargs.wind_speed=99"], "wind_speed"),
+        (["noise_std=0.1"], "action_noise applies to sac and td3"),
+        (["batch_size=1"], "with --set: the PPO hyperparameters are not accepted"),
+    ],
+)
+def test_a_bad_set_gives_one_line_before_anything_is_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], sets: list[str], needle: str
+) -> None:
+    out = tmp_path / "run"
+    argv = [arg for item in sets for arg in ("--set", item)]
+    code, err = _main(capsys, "--out", str(out), *argv)
+    assert code == 2 and needle in err and err.count("\n") == 1, err
+    assert not out.exists()
+
+
+def test_set_values_read_back_as_given() -> None:
+    from agents.training import format_override, parse_overrides
+
+    values = [1e-5, 3, -2.5e-3, None, True, "skyhook", "1e-4", "a: b", [64, 64], {"pi": [8]}, []]
+    for value in values:
+        arg = format_override("k", value)
+        assert parse_overrides([arg]) == {"k": value}, arg
+    # The last of a key given twice holds, applied where it stands.
+    assert list(parse_overrides(["a=1", "b=2", "a=3"]).items()) == [("b", 2), ("a", 3)]
+
+
+def test_hyperparameter_files_take_the_zoo_names(tmp_path: Path) -> None:
+    from agents.training import load_hyperparams
+
+    config = tmp_path / "hp.yml"
+    config.write_text(
+        "MaglevGround-v1: {n_timesteps: 500, noise_type: normal, noise_std: 0.2}\n"
+        "train.py:\n  MaglevGround-v1: {eval_freq: 100, base: skyhook}\n"
+    )
+    entry = load_hyperparams("td3", "MaglevGround-v1", config)
+    assert entry == {
+        "total_timesteps": 500,
+        "action_noise": {"type": "normal", "sigma": 0.2},
+        "eval_freq": 100,
+        "base": "skyhook",
+    }
+    for text, needle in [
+        ("MaglevGround-v1: {n_timesteps: 5, total_timesteps: 5}\n", "not both"),
+        (
+            "MaglevGround-v1: {noise_std: 0.1, action_noise: {sigma: 0.1}}\n",
+            "or action_noise, not both",
+        ),
+        (
+            "MaglevGround-v1: {eval_freq: 5}\ntrain.py: {MaglevGround-v1: {eval_freq: 6}}\n",
+            "['eval_freq'] set both in MaglevGround-v1 and in train.py.MaglevGround-v1",
+        ),
+        ("MaglevGround-v1: {}\ntrain.py: [1]\n", "train.py must map environment ids"),
+    ]:
+        config.write_text(text)
+        with pytest.raises(ValueError, match=None) as info:
+            load_hyperparams("td3", "MaglevGround-v1", config)
+        assert needle in str(info.value), text
+
+
+def test_the_committed_files_resolve_for_every_environment() -> None:
+    from agents.training import ALGOS, ENV_IDS, TrainArgs, resolve
+
+    for algo in ALGOS:
+        for env_id in ENV_IDS:
+            if (training.HYPERPARAMS_DIR / f"{algo}.yml").is_file():
+                cfg = resolve(TrainArgs(algo=algo, env_id=env_id))
+                assert cfg["total_timesteps"] >= 1 and cfg["eval_freq"] >= 1, (algo, env_id)

@@ -1,7 +1,7 @@
-# TD3 hyperparameters keyed by environment id (rl-baselines3-zoo style).
+# TD3 hyperparameters keyed by environment id, in the rl-baselines3-zoo's format (see ppo.yml).
 MaglevBridge-v0: &maglev
   n_envs: 4
-  total_timesteps: 300000
+  n_timesteps: 300000
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, gamma: 0.99}
   policy: MlpPolicy
   learning_rate: 1.0e-3
@@ -12,18 +12,24 @@ MaglevBridge-v0: &maglev
   gamma: 0.99
   train_freq: 4
   gradient_steps: 1
-  action_noise: {type: normal, sigma: 0.05}
+  noise_type: normal
+  noise_std: 0.05
   policy_kwargs: {net_arch: [256, 256]}
   env_kwargs: {speed_kmh: [80.0, 120.0], wind_speed: [0.0, 25.0]}
-  eval_env_kwargs: {speed_kmh: 100.0, wind_speed: 20.0}
-  eval_freq: 25000
-  n_eval_episodes: 2
-MaglevGround-v0:
+MaglevGround-v0: &maglev_ground
   <<: *maglev
   env_kwargs: {speed_kmh: [60.0, 140.0], wind_speed: [0.0, 25.0]}
-  eval_env_kwargs: {speed_kmh: 100.0, wind_speed: 0.0}
 MaglevBridge-v1: *maglev
-MaglevGround-v1:
-  <<: *maglev
-  env_kwargs: {speed_kmh: [60.0, 140.0], wind_speed: [0.0, 25.0]}
-  eval_env_kwargs: {speed_kmh: 100.0, wind_speed: 0.0}
+MaglevGround-v1: *maglev_ground
+
+# What only train.py reads (the zoo would pass these keys to TD3).
+train.py:
+  MaglevBridge-v0: &maglev_run
+    eval_env_kwargs: {speed_kmh: 100.0, wind_speed: 20.0}
+    eval_freq: 25000
+    n_eval_episodes: 2
+  MaglevGround-v0: &maglev_ground_run
+    <<: *maglev_run
+    eval_env_kwargs: {speed_kmh: 100.0, wind_speed: 0.0}
+  MaglevBridge-v1: *maglev_run
+  MaglevGround-v1: *maglev_ground_run

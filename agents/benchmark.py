@@ -813,6 +813,21 @@ def prepare_out(out: Path, overwrite: bool) -> None:
     out.mkdir(parents=True, exist_ok=True)
 
 
+_Episode = tuple[int, Trace, dict[str, float]]
+"""One episode's seed, records and reset info (:func:`run_episode`)."""
+
+
+@dataclass
+class _Collected:
+    """What the runs of every scenario add up to."""
+
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    episodes: list[dict[str, Any]] = field(default_factory=list)
+    unavailable: list[dict[str, str]] = field(default_factory=list)
+    traces: dict[tuple[str, str], list[Trace]] = field(default_factory=dict)
+    failed: dict[str, str] = field(default_factory=dict)  # import failures hold for every scenario
+
+
 def benchmark(
     controllers: Sequence[ControllerSpec],
     scenarios: Sequence[Scenario],
@@ -845,15 +860,7 @@ def benchmark(
             band exits are recorded), so that all controllers cover the same track; False
             ends an episode at its band exit, as in training.
     """
-    if not (isinstance(episodes, int) and episodes >= 1):
-        raise BenchmarkError(f"episodes must be an integer >= 1, got {episodes!r}")
-    if not scenarios:
-        raise BenchmarkError("no scenario given")
-    base = dict(env_kwargs or {})
-    bad = set(base) & {*SCENARIO_KEYS, "on_bridge"}
-    if bad:
-        raise BenchmarkError(f"env_kwargs must not set {sorted(bad)}: scenarios set them")
-    base.setdefault("terminate_on_band_exit", not run_past_band_exit)
+    base = _base_env_kwargs(episodes, scenarios, env_kwargs, run_past_band_exit)
     specs = list(controllers)
     if not any(s.name == "passive" for s in specs):
         specs.insert(0, passive_spec())
@@ -863,94 +870,14 @@ def benchmark(
     say = log or (lambda _msg: None)
     seeds = [seed + k for k in range(episodes)]
     start = time.perf_counter()
-    ep_rows: list[dict[str, Any]] = []
-    rows: list[dict[str, Any]] = []
-    unavailable: list[dict[str, str]] = []
-    traces: dict[tuple[str, str], list[Trace]] = {}
-    failed: dict[str, str] = {}  # import failures hold for every scenario
+    collected = _Collected()
     for sc in scenarios:
-        passive_row: dict[str, Any] | None = None
-        passive_eps: dict[int, dict[str, Any]] = {}
-        for spec in specs:
-            if spec.name in failed:
-                unavailable.append(
-                    {"controller": spec.name, "scenario": sc.name, "error": failed[spec.name]}
-                )
-                continue
-            t0 = time.perf_counter()
-            try:
-                env = MaglevBridgeEnv(on_bridge=sc.on_bridge, **_env_kwargs(base, spec, sc))
-                ctrl = _build(spec, env)
-                eps = []
-                for s in seeds:
-                    trace, values = run_episode(env, ctrl, s, sc.reset_options())
-                    eps.append((s, trace, values))
-            except ControllerUnavailable as exc:
-                msg = str(exc)
-                if isinstance(exc.__cause__, (ImportError, AttributeError)):
-                    failed[spec.name] = msg
-                unavailable.append({"controller": spec.name, "scenario": sc.name, "error": msg})
-                say(f"{spec.name} unavailable on {sc.name}: {msg}")
-                continue
-            except Exception as exc:  # a controller's own failure must not lose the others
-                if spec.name == "passive":
-                    raise
-                msg = f"{type(exc).__name__}: {exc}"
-                unavailable.append({"controller": spec.name, "scenario": sc.name, "error": msg})
-                say(f"{spec.name} failed on {sc.name}: {msg}")
-                continue
-            traces[(spec.name, sc.name)] = [tr for _, tr, _ in eps]
-            mine = []
-            for s, trace, values in eps:
-                ep = {
-                    "controller": spec.name,
-                    "scenario": sc.name,
-                    "case": sc.case,
-                    "seed": s,
-                    **values,
-                    **episode_metrics(trace),
-                }
-                if spec.name == "passive":
-                    passive_eps[s] = ep
-                ref = passive_eps.get(s)
-                ep["vertical_awk_reduction_pct"] = _reduction(
-                    ep["cabin_vertical_awk"], ref["cabin_vertical_awk"] if ref else math.nan
-                )
-                ep["lateral_awd_reduction_pct"] = _reduction(
-                    ep["cabin_lateral_awd"], ref["cabin_lateral_awd"] if ref else math.nan
-                )
-                mine.append(ep)
-            ep_rows.extend(mine)
-            row = {
-                "controller": spec.name,
-                "scenario": sc.name,
-                "case": sc.case,
-                "episodes": len(mine),
-                "seeds": seeds,
-                **_aggregate(mine),
-            }
-            if spec.name == "passive":
-                passive_row = row
-            ref_row = passive_row or {}
-            row["vertical_awk_reduction_pct"] = _reduction(
-                row["cabin_vertical_awk"], ref_row.get("cabin_vertical_awk", math.nan)
-            )
-            row["lateral_awd_reduction_pct"] = _reduction(
-                row["cabin_lateral_awd"], ref_row.get("cabin_lateral_awd", math.nan)
-            )
-            # A reduction against a passive part run compares unequal records: flag it.
-            row["passive_gap_terminations"] = ref_row.get("gap_terminations", 0)
-            rows.append(row)
-            say(
-                f"{spec.name:>10s} {sc.name:<16s} {len(seeds)} ep, "
-                f"Wk {row['cabin_vertical_awk']:.4f} m/s^2, "
-                f"{row['gap_terminations']} gap term., {time.perf_counter() - t0:.1f} s"
-            )
-    rows.extend(group_rows(rows, specs))
+        _run_scenario(sc, specs, base, seeds, collected, say)
+    rows = collected.rows + group_rows(collected.rows, specs)
     result = BenchmarkResult(
         rows=rows,
-        episodes=ep_rows,
-        unavailable=unavailable,
+        episodes=collected.episodes,
+        unavailable=collected.unavailable,
         scenarios=list(scenarios),
         seeds=seeds,
         controllers=[
@@ -961,11 +888,156 @@ def benchmark(
         runtime_s=time.perf_counter() - start,
         env_kwargs=base,
         out=out_path,
-        traces=traces,
+        traces=collected.traces,
     )
     if out_path is not None:
         write_outputs(result, out_path, figures)
     return result
+
+
+def _base_env_kwargs(
+    episodes: int,
+    scenarios: Sequence[Scenario],
+    env_kwargs: Mapping[str, Any] | None,
+    run_past_band_exit: bool,
+) -> dict[str, Any]:
+    """The checked arguments of :func:`benchmark`: the options every environment gets."""
+    if not (isinstance(episodes, int) and episodes >= 1):
+        raise BenchmarkError(f"episodes must be an integer >= 1, got {episodes!r}")
+    if not scenarios:
+        raise BenchmarkError("no scenario given")
+    base = dict(env_kwargs or {})
+    bad = set(base) & {*SCENARIO_KEYS, "on_bridge"}
+    if bad:
+        raise BenchmarkError(f"env_kwargs must not set {sorted(bad)}: scenarios set them")
+    base.setdefault("terminate_on_band_exit", not run_past_band_exit)
+    return base
+
+
+def _run_scenario(
+    sc: Scenario,
+    specs: Sequence[ControllerSpec],
+    base: Mapping[str, Any],
+    seeds: Sequence[int],
+    collected: _Collected,
+    say: Callable[[str], None],
+) -> None:
+    """Every controller on one scenario; passive runs first, as the reductions' reference."""
+    passive_row: dict[str, Any] | None = None
+    passive_eps: dict[int, dict[str, Any]] = {}
+    for spec in specs:
+        if spec.name in collected.failed:
+            collected.unavailable.append(
+                {"controller": spec.name, "scenario": sc.name, "error": collected.failed[spec.name]}
+            )
+            continue
+        t0 = time.perf_counter()
+        try:
+            eps = _run_episodes(spec, sc, base, seeds)
+        except ControllerUnavailable as exc:
+            msg = str(exc)
+            if isinstance(exc.__cause__, (ImportError, AttributeError)):
+                collected.failed[spec.name] = msg
+            collected.unavailable.append(
+                {"controller": spec.name, "scenario": sc.name, "error": msg}
+            )
+            say(f"{spec.name} unavailable on {sc.name}: {msg}")
+            continue
+        except Exception as exc:  # a controller's own failure must not lose the others
+            if spec.name == "passive":
+                raise
+            msg = f"{type(exc).__name__}: {exc}"
+            collected.unavailable.append(
+                {"controller": spec.name, "scenario": sc.name, "error": msg}
+            )
+            say(f"{spec.name} failed on {sc.name}: {msg}")
+            continue
+        collected.traces[(spec.name, sc.name)] = [tr for _, tr, _ in eps]
+        mine = _episode_rows(spec, sc, eps, passive_eps)
+        collected.episodes.extend(mine)
+        row = _controller_row(spec, sc, seeds, mine, passive_row)
+        if spec.name == "passive":
+            passive_row = row
+        collected.rows.append(row)
+        say(
+            f"{spec.name:>10s} {sc.name:<16s} {len(seeds)} ep, "
+            f"Wk {row['cabin_vertical_awk']:.4f} m/s^2, "
+            f"{row['gap_terminations']} gap term., {time.perf_counter() - t0:.1f} s"
+        )
+
+
+def _run_episodes(
+    spec: ControllerSpec, sc: Scenario, base: Mapping[str, Any], seeds: Sequence[int]
+) -> list[_Episode]:
+    """One controller's episodes on one scenario, in one environment."""
+    env = MaglevBridgeEnv(on_bridge=sc.on_bridge, **_env_kwargs(base, spec, sc))
+    ctrl = _build(spec, env)
+    eps = []
+    for s in seeds:
+        trace, values = run_episode(env, ctrl, s, sc.reset_options())
+        eps.append((s, trace, values))
+    return eps
+
+
+def _episode_rows(
+    spec: ControllerSpec,
+    sc: Scenario,
+    eps: Sequence[_Episode],
+    passive_eps: dict[int, dict[str, Any]],
+) -> list[dict[str, Any]]:
+    """One row per episode, with its reductions against the passive episode of the same seed.
+
+    The passive controller's rows are recorded in ``passive_eps`` (its own reference).
+    """
+    mine = []
+    for s, trace, values in eps:
+        ep = {
+            "controller": spec.name,
+            "scenario": sc.name,
+            "case": sc.case,
+            "seed": s,
+            **values,
+            **episode_metrics(trace),
+        }
+        if spec.name == "passive":
+            passive_eps[s] = ep
+        ref = passive_eps.get(s)
+        ep["vertical_awk_reduction_pct"] = _reduction(
+            ep["cabin_vertical_awk"], ref["cabin_vertical_awk"] if ref else math.nan
+        )
+        ep["lateral_awd_reduction_pct"] = _reduction(
+            ep["cabin_lateral_awd"], ref["cabin_lateral_awd"] if ref else math.nan
+        )
+        mine.append(ep)
+    return mine
+
+
+def _controller_row(
+    spec: ControllerSpec,
+    sc: Scenario,
+    seeds: Sequence[int],
+    mine: list[dict[str, Any]],
+    passive_row: Mapping[str, Any] | None,
+) -> dict[str, Any]:
+    """The mean row of one controller on one scenario, with its reductions against passive."""
+    row = {
+        "controller": spec.name,
+        "scenario": sc.name,
+        "case": sc.case,
+        "episodes": len(mine),
+        "seeds": seeds,
+        **_aggregate(mine),
+    }
+    ref_row = row if spec.name == "passive" else (passive_row or {})
+    row["vertical_awk_reduction_pct"] = _reduction(
+        row["cabin_vertical_awk"], ref_row.get("cabin_vertical_awk", math.nan)
+    )
+    row["lateral_awd_reduction_pct"] = _reduction(
+        row["cabin_lateral_awd"], ref_row.get("cabin_lateral_awd", math.nan)
+    )
+    # A reduction against a passive part run compares unequal records: flag it.
+    row["passive_gap_terminations"] = ref_row.get("gap_terminations", 0)
+    return row
 
 
 def _build(spec: ControllerSpec, env: MaglevBridgeEnv) -> Controller:

@@ -103,6 +103,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
+from maglev_env.arrays import FloatArray
 from maglev_env.envs import MaglevBridgeEnv
 from maglev_env.metrics import default_nperseg, one_sided_psd, ride_summary
 from maglev_env.task import TaskConfig
@@ -168,7 +169,6 @@ SUM_KEYS = ("contact_events",)
 BOOTSTRAP_REPS = 5000
 MIN_RIDE_SAMPLES = 8  # the PSD behind Sperling's index needs at least 8 samples
 
-FloatArray = np.ndarray
 Range = tuple[float, float]
 
 

@@ -34,10 +34,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import hankel2
 
+from .arrays import FloatArray
 from .bridge import ModalBridge
 from .params import DeckParams, VehicleAeroParams
-
-FloatArray = np.ndarray
 
 
 def theodorsen(k: float | FloatArray) -> tuple[FloatArray, FloatArray]:

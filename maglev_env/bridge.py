@@ -73,9 +73,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .arrays import FloatArray
 from .params import PaperBridgeParams
-
-FloatArray = np.ndarray
 
 GRID_POINTS = 2001
 """Samples of the uniform grid on which shapes are held (linear interpolation between them)."""

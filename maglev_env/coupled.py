@@ -40,11 +40,10 @@ from typing import Any
 
 import numpy as np
 
+from .arrays import FloatArray
 from .bridge import ModalBridge
 from .newmark import NewmarkCoefficients
 from .vehicle import VehicleModel
-
-FloatArray = np.ndarray
 
 
 def _mv(a: FloatArray, x: FloatArray) -> FloatArray:
@@ -348,7 +347,7 @@ class CoupledSystem:
     def static_displacement(self, phi: FloatArray, force: FloatArray, member: int) -> FloatArray:
         """Solution of K X = F for one member (phi (2nc, n), force (n_dof,))."""
         _, _, k = self.matrices(phi, member)
-        return np.linalg.solve(k, force)
+        return np.asarray(np.linalg.solve(k, force), dtype=np.float64)
 
     def acceleration(self, state: CoupledState, phi: FloatArray, force: FloatArray) -> FloatArray:
         """M^-1 (F - C v - K u): the acceleration that satisfies Eq. 10 for the given state."""

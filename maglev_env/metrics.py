@@ -78,7 +78,8 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-FloatArray = NDArray[np.float64]
+from .arrays import FloatArray
+
 ComplexArray = NDArray[np.complex128]
 
 WeightingKind = Literal["Wk", "Wd"]

@@ -46,14 +46,13 @@ import numpy as np
 
 from . import __version__
 from .aero import aerodynamic_damping_ratios, bridge_modal_wind_forces
+from .arrays import FloatArray
 from .bridge import ModalBridge, paper_bridge
 from .metrics import PsdLimitResult, one_sided_psd, psd_limit_check
 from .newmark import NewmarkCoefficients, NewmarkIntegrator
 from .simulate import MAX_SPEED_KMH, Crossing, CrossingResult, Scenario, SimulationConfig
 from .vehicle import HEAVE, utm01_modes
 from .wind import node_positions, simulate_wind_field
-
-FloatArray = np.ndarray
 
 __all__ = [
     "FULL_SPEEDS_KMH",
@@ -245,7 +244,7 @@ def integrate_modal(
     integrator = NewmarkIntegrator(
         np.eye(n), np.diag(2.0 * z * w), np.diag(w**2), NewmarkCoefficients(dt_s)
     )
-    t = dt_s * np.arange(n_steps + 1)
+    t = dt_s * np.arange(n_steps + 1, dtype=np.float64)
     table = np.stack([np.interp(t, f_t, f[:, i]) for i in range(n)], axis=1)
     q = np.empty((n_steps + 1, n))
     u = np.zeros(n) if q0 is None else np.asarray(q0, dtype=float).reshape(n).copy()

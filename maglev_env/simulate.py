@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .arrays import FloatArray
 from .bridge import ModalBridge
 from .coupled import CoupledState
 from .engine import CrossingEngine, check_time_step, max_time_step
@@ -42,8 +43,6 @@ from .params import (
 from .roughness import RoughnessParams
 from .vehicle import HEAVE, SWAY, VehicleModel
 from .wind import CALM_WIND_M_S, WindParams
-
-FloatArray = np.ndarray
 
 CASES = ("ground", "ground-wind", "bridge", "bridge-wind")
 

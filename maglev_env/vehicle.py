@@ -26,9 +26,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.linalg
 
+from .arrays import FloatArray
 from .params import VehicleParams
-
-FloatArray = np.ndarray
 
 UTM01_DOF_NAMES: tuple[str, ...] = (
     "cabin sway y_c",

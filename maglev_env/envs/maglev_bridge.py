@@ -208,7 +208,9 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     - v0: initial release (still registered, with its reward weights).
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 25}
+    # render_fps: the control rate, so that a recording of one frame per step (RecordVideo)
+    # plays in real time; set per instance from control_dt.
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 100}
 
     def __init__(
         self,
@@ -227,6 +229,8 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
         check_residual(base, residual_scale)
         self.render_mode = render_mode
         self.task = SuspensionTask(_config(kwargs, on_bridge), 1, bridge)
+        fps = 1.0 / self.task.config.control_dt
+        self.metadata = {**self.metadata, "render_fps": round(fps) if fps.is_integer() else fps}
         self.base_name = base
         self.residual_scale = float(residual_scale)
         self.base: Controller | None = _make_base(base, self.task.config)

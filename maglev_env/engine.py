@@ -23,7 +23,7 @@ from .aero import VehicleAerodynamics, aerodynamic_damping_ratios, bridge_modal_
 from .bridge import ModalBridge, paper_bridge
 from .coupled import CoupledState, CoupledSystem
 from .params import check_speed_kmh
-from .roughness import RoughnessProfile, generate_profile
+from .roughness import RoughnessProfile, generate_profile_arrays
 from .vehicle import VehicleModel, utm01_model, utm01_modes
 from .wind import WindField, node_positions, simulate_wind_field
 
@@ -31,6 +31,9 @@ if TYPE_CHECKING:
     from ._kernel import Packed
 
 FloatArray = np.ndarray
+
+# Mean wind speeds whose bridge wind maps an engine keeps (a few hundred kB each at most).
+_WIND_MAPS_KEPT = 8
 
 
 def kernel_available() -> bool:
@@ -132,6 +135,7 @@ class CrossingEngine:
         self.projection = (
             None if self.bridge is None else self.bridge.nodal_projection(self.wind_nodes)
         )
+        self._wind_maps: dict[float, tuple[FloatArray, FloatArray, FloatArray, FloatArray]] = {}
 
         b, n = batch_size, self.system.n_bridge
         self.speed = np.zeros(b)  # m/s
@@ -154,11 +158,22 @@ class CrossingEngine:
         # numba itself is imported on the first compiled step.
         self.use_kernel = kernel_available()
         self._packed: Packed | None = None  # the compiled step's constants (_kernel_packed)
-        # Fields of the member reset last (for inspection).
-        self.last_profile: RoughnessProfile | None = None
+        # Fields of the member reset last (for inspection); the profile is built when asked for.
+        self._last_profile: tuple[FloatArray, FloatArray] | RoughnessProfile | None = None
         self.last_wind_field: WindField | None = None
+        # The inputs at t = 0 of the member reset last (the task's first observation uses them).
+        self.last_reset_inputs: dict[str, FloatArray] | None = None
 
     # -- members ----------------------------------------------------------------------------------
+
+    @property
+    def last_profile(self) -> RoughnessProfile | None:
+        """The roughness profile of the member reset last."""
+        data = self._last_profile
+        if isinstance(data, tuple):
+            data = RoughnessProfile(self.rough_start, self.config.roughness.dx_m, *data)
+            self._last_profile = data
+        return data
 
     def vehicle_model(self, load: float) -> VehicleModel:
         """The UTM-01 model with payload fraction ``load`` (cached)."""
@@ -188,16 +203,18 @@ class CrossingEngine:
         duration = steps * self.dt
         speed = speed_kmh / 3.6
 
-        profile = generate_profile(cfg.roughness, self.rough_start, self.rough_end, rough_rng)
-        if self.rough_values is None or self.rough_values.shape[1:] != profile.values.shape:
-            shape = (self.batch, *profile.values.shape)
+        values, slopes = generate_profile_arrays(
+            cfg.roughness, self.rough_start, self.rough_end, rough_rng
+        )
+        if self.rough_values is None or self.rough_values.shape[1:] != values.shape:
+            shape = (self.batch, *values.shape)
             self.rough_values = np.zeros(shape)
             self.rough_slopes = np.zeros(shape)
         assert self.rough_slopes is not None
-        self.rough_values[i] = profile.values
-        self.rough_slopes[i] = profile.slopes
-        self.rough_x0, self.rough_dx = profile.x0, profile.dx
-        self.last_profile = profile
+        self.rough_values[i] = values
+        self.rough_slopes[i] = slopes
+        self.rough_x0, self.rough_dx = self.rough_start, cfg.roughness.dx_m
+        self._last_profile = (values, slopes)
 
         field = simulate_wind_field(
             cfg.wind, wind_speed, self.wind_nodes, duration + self.dt, wind_rng
@@ -205,37 +222,23 @@ class CrossingEngine:
         self.last_wind_field = field
         nt = field.t.size
         self._ensure_wind_rows(nt)
-        x_track = self.x_start + speed * field.t
-        u_vehicle, _ = field.at(x_track, field.t)
-        self.wind_u[i] = 0.0
+        # u at the vehicle on the wind time grid (field.at at the samples, u only): linear
+        # between the two nodes around it.
+        k, frac = field.node_index_weights(self.x_start + speed * field.t)
+        rows = np.arange(nt)
+        k1 = np.minimum(k + 1, field.x.size - 1)
+        u_vehicle = field.u[rows, k] * (1.0 - frac) + field.u[rows, k1] * frac
         self.wind_u[i, :nt] = u_vehicle
         self.wind_u[i, nt:] = u_vehicle[-1]
         added = None
         if self.bridge is not None:
-            added = aerodynamic_damping_ratios(self.bridge, cfg.deck, wind_speed, self.air_density)
-            forces = bridge_modal_wind_forces(
-                self.bridge,
-                cfg.deck,
-                wind_speed,
-                self.wind_nodes,
-                field.u,
-                field.w,
-                self.air_density,
-                self.projection,
-            )
+            added, static, per_u, per_w = self._bridge_wind_maps(wind_speed)
+            forces = field.u @ per_u
+            forces += field.w @ per_w
+            forces += static
             self.bridge_force[i, :nt] = forces
             self.bridge_force[i, nt:] = forces[-1]
-            zeros = np.zeros((1, self.wind_nodes.size))
-            self.bridge_force_static[i] = bridge_modal_wind_forces(
-                self.bridge,
-                cfg.deck,
-                wind_speed,
-                self.wind_nodes,
-                zeros,
-                zeros,
-                self.air_density,
-                self.projection,
-            )[0]
+            self.bridge_force_static[i] = static
         self.system.set_member(i, self.vehicle_model(load), added)
 
         self.speed[i], self.speed_kmh[i] = speed, speed_kmh
@@ -254,6 +257,46 @@ class CrossingEngine:
         self.state.u[i] = u0
         self.state.v[i] = 0.0
         self.state.a[i] = 0.0
+        self.last_reset_inputs = inp
+
+    def _bridge_wind_maps(
+        self, wind_speed: float
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Added aerodynamic damping ratios (Eq. 5) and the modal wind forces (Eq. 6-7) as an
+        affine map of the nodal fluctuations: F(t) = static + u(t) @ per_u + w(t) @ per_w,
+        (n_modes,), (n_nodes, n_modes) twice; cached by mean wind speed (they do not depend on
+        the seed).
+
+        Eq. 6 is affine in u and w, so the map is read off :func:`bridge_modal_wind_forces`
+        at zero fluctuation and at a unit fluctuation of each node in turn.
+        """
+        maps = self._wind_maps.get(wind_speed)
+        if maps is None:
+            assert self.bridge is not None
+            cfg = self.config
+            n = self.wind_nodes.size
+            zero, eye = np.zeros((1, n)), np.eye(n)
+            u = np.concatenate([zero, eye, np.zeros((n, n))])
+            w = np.concatenate([zero, np.zeros((n, n)), eye])
+            forces = bridge_modal_wind_forces(
+                self.bridge,
+                cfg.deck,
+                wind_speed,
+                self.wind_nodes,
+                u,
+                w,
+                self.air_density,
+                self.projection,
+            )
+            static = forces[0]
+            added = aerodynamic_damping_ratios(self.bridge, cfg.deck, wind_speed, self.air_density)
+            maps = (added, static, forces[1 : n + 1] - static, forces[n + 1 :] - static)
+            for array in maps:
+                array.setflags(write=False)
+            if len(self._wind_maps) >= _WIND_MAPS_KEPT:
+                self._wind_maps.pop(next(iter(self._wind_maps)))
+            self._wind_maps[wind_speed] = maps
+        return maps
 
     def _ensure_wind_rows(self, nt: int) -> None:
         if self.wind_u.shape[1] >= nt:

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Protocol
 
 import numpy as np
@@ -415,29 +416,64 @@ def generate_profile(
     for a given seed (0 gives zeros), and rail 0 of an independent-rail profile equals the shared
     profile of the same seed.
     """
+    values, slopes = generate_profile_arrays(params, x_start, x_end, rng)
+    return RoughnessProfile(x0=float(x_start), dx=params.dx_m, values=values, slopes=slopes)
+
+
+def generate_profile_arrays(
+    params: RoughnessParams, x_start: float, x_end: float, rng: np.random.Generator
+) -> tuple[FloatArray, FloatArray]:
+    """The elevations and slopes of :func:`generate_profile`, (n_rails, nx) each, as arrays
+    (views of one buffer, writable): what a caller that copies them into tables of its own
+    needs, without the read-only copies of :class:`RoughnessProfile`."""
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
     if not (np.isfinite(x_start) and np.isfinite(x_end) and x_end > x_start):
         raise ValueError(
             f"x_end must be finite and > x_start = {x_start!r} m, got x_end = {x_end!r}"
         )
-    dx = params.dx_m
     nx, n_points = _grid_sizes(params, x_start, x_end)
     check_profile_size(params, x_start, x_end)
     n_fft = fft.next_fast_len(n_points, real=True)
-    d_omega = 2.0 * np.pi / (n_fft * dx)
-
-    k, variances = _bin_variances(params.psd, params.omega_min, params.omega_max, d_omega)
+    k, amplitude, derivative = _synthesis_factors(params, n_fft)
     phases = rng.uniform(0.0, 2.0 * np.pi, size=(params.n_rails, k.size))
-    # Eq. 11 amplitudes a_k = sqrt(2 S dW) with S dW the bin integral; irfft returns
-    # (2 / N) Re sum c_k exp(2 pi i k j / N) for 0 < k < N / 2, hence the factor N / 2.
-    coeffs = (
-        (params.amplitude_scale * n_fft / 2.0) * np.sqrt(2.0 * variances) * np.exp(-1j * phases)
-    )
     spectrum = np.zeros((2 * params.n_rails, n_fft // 2 + 1), dtype=np.complex128)
+    coeffs = spectrum[: params.n_rails, k]  # a copy (fancy index), written back below
+    # c_k = a_k exp(-i phi_k) (module docstring); cos and sin are cheaper than a complex exp.
+    np.cos(phases, out=coeffs.real)
+    np.sin(phases, out=coeffs.imag)
+    np.negative(coeffs.imag, out=coeffs.imag)
+    coeffs *= amplitude
     spectrum[: params.n_rails, k] = coeffs
-    spectrum[params.n_rails :, k] = coeffs * (1j * k * d_omega)
+    spectrum[params.n_rails :, k] = coeffs * derivative
     signals = fft.irfft(spectrum, n=n_fft, axis=-1)[:, :nx]
-    return RoughnessProfile(
-        x0=float(x_start), dx=dx, values=signals[: params.n_rails], slopes=signals[params.n_rails :]
-    )
+    return signals[: params.n_rails], signals[params.n_rails :]
+
+
+def _synthesis_factors(
+    params: RoughnessParams, n_fft: int
+) -> tuple[IntArray, FloatArray, NDArray[np.complex128]]:
+    """Wave numbers k, amplitudes and derivative factors i W_k of an FFT of length n_fft: the
+    seed-independent part of the synthesis, cached where the PSD is hashable."""
+    try:
+        return _cached_factors(params, n_fft)
+    except TypeError:  # an unhashable PSD callable
+        return _factors(params, n_fft)
+
+
+def _factors(
+    params: RoughnessParams, n_fft: int
+) -> tuple[IntArray, FloatArray, NDArray[np.complex128]]:
+    d_omega = 2.0 * np.pi / (n_fft * params.dx_m)
+    k, variances = _bin_variances(params.psd, params.omega_min, params.omega_max, d_omega)
+    # Eq. 11 amplitudes a_k = sqrt(2 S dW) with S dW the bin integral; irfft returns
+    # (2 / N) Re sum c_k exp(2 pi i k j / N) for 0 < k < N / 2, hence the factor N / 2. The
+    # slope's coefficients are c_k i W_k, the exact derivative of the same wave sum.
+    amplitude = (params.amplitude_scale * n_fft / 2.0) * np.sqrt(2.0 * variances)
+    derivative = 1j * k * d_omega
+    for array in (k, amplitude, derivative):
+        array.setflags(write=False)
+    return k, amplitude, derivative
+
+
+_cached_factors = lru_cache(maxsize=16)(_factors)

@@ -608,7 +608,8 @@ class SuspensionTask:
         self.wk.reset(mask)
         self.wd.reset(mask)
         members = np.array([i])
-        inp = self.engine.inputs(members, self.engine.t[members])
+        inp = self.engine.last_reset_inputs  # at t = 0, from the engine's static solve
+        assert inp is not None
         frame = self._frames(members, inp, np.zeros((1, self.engine.system.n_vehicle)), rng)
         self.history[i] = frame[0]
         if self.estimator is not None:

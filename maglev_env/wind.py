@@ -12,13 +12,21 @@ the Kaimal (Kaimal et al. 1972) spectrum for u and the Lumley-Panofsky (Lumley a
 3rd ed. (1996), and the Davenport coherence coh_ij(n) = exp(-C n |x_i - x_j| / U) used by
 Kwon et al. (2008).
 
-The samples are generated with the double-indexed spectral representation of Deodatis (1996),
-"Simulation of ergodic multivariate stochastic processes", J. Eng. Mech. 122(8), 778-787,
-evaluated with one real FFT per node. With one-sided spectra G in (m/s)^2/Hz, H H^T = G(n) and
-n_ml = (l + m / N_nodes) dn, Deodatis' simulation formula becomes (his two-sided spectra in
-rad/s relate to these by G(n) = 4 pi S0(w)):
+The samples are generated with the spectral representation of the cross-spectral matrix
+(Shinozuka and Jan 1972, "Digital simulation of random processes and its applications",
+J. Sound Vib. 25(1), 111-128; the notation of Deodatis 1996, "Simulation of ergodic multivariate
+stochastic processes", J. Eng. Mech. 122(8), 778-787, Eq. 27 with one frequency grid for all
+sources). With one-sided spectra G in (m/s)^2/Hz, H H^T = G(n), n_l = l dn and phases phi_ml
+independent and uniform on [0, 2 pi):
 
-    f_j(t) = sum_{m=1}^{j} sum_{l=0}^{N-1} |H_jm(n_ml)| sqrt(2 dn) cos(2 pi n_ml t + phi_ml).
+    f_j(t) = sum_{m=1}^{j} sum_{l=1}^{N} |H_jm(n_l)| sqrt(2 dn) cos(2 pi n_l t + phi_ml),
+
+evaluated with one real FFT per node. The ensemble cross-spectral matrix of the samples is the
+target S_ij exactly (sum_m H_im H_jm = S_ij). Deodatis' double-indexed frequencies (one grid per
+source, offset by dn / N_nodes) would also make each long sample's cross-spectra equal the
+targets, at the price of an FFT N_nodes times longer per node (some 40 times the cost on the
+default route); with a single grid the sample cross-spectra scatter about the targets from seed
+to seed, as those of a Gaussian process do, and the statistics over seeds are the same.
 
 The Davenport coherence of nodes on a line is an exponential (Markov) correlation, so its
 Cholesky factor is known in closed form (the factor of the first-order autoregressive
@@ -28,19 +36,26 @@ correlation matrix): with rho_m = exp(-C n (x_m - x_{m-1}) / U) and rho_1 = 0,
 
 It is used instead of a numerical factorisation because it is exact for any node spacing, stays
 well conditioned for nearly coincident nodes (1 - rho^2 is evaluated with expm1, no jitter
-needed), and gives each source's column at its own frequencies n_ml directly, where a numerical
-route needs one factorisation per (l, m) pair. :func:`davenport_cholesky` exposes it;
-the tests check it against ``np.linalg.cholesky``.
+needed), and its product with the phase vector is a first-order recursion along the span,
+X_j = rho_j X_{j-1} + sqrt(1 - rho_j^2) E_j (X_j the complex amplitude of node j at n_l, E_j that
+of source j), so the Fourier coefficients of all nodes cost O(N_nodes N) operations.
+:func:`davenport_cholesky` exposes the factor; the tests check it against ``np.linalg.cholesky``.
+
+Single precision. The phases' sines and cosines, the recursion and the FFT run in float32 (the
+samples are returned in float64): a relative error of about 1e-7 of the turbulence, far below
+anything the statistics or the loads resolve, for a fifth of the double-precision cost (numpy's
+float32 trigonometric functions are vectorised, its float64 ones are not on every platform).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.fft import next_fast_len
+from scipy.fft import irfft, next_fast_len
 
 FloatArray = NDArray[np.float64]
 
@@ -51,8 +66,8 @@ CALM_WIND_M_S = 1e-6
 quarter of the mean) is below 1e-6 m/s, while the spectra and the reduced frequencies of the
 aerodynamic derivatives, which divide by the mean speed, overflow as it tends to 0."""
 
-# Largest FFT work array (elements) per batch of nodes: bounds memory (~70 MB peak) for long
-# records, while batching several nodes per call keeps the FFT vectorised over rows.
+# Largest FFT output (elements) per batch of nodes: bounds memory for long records, while
+# batching several nodes per call keeps the FFT vectorised over rows.
 _FFT_BATCH_ELEMENTS = 1 << 22
 
 
@@ -143,9 +158,9 @@ def davenport_coherence(
 
 def _check_nodes(x_nodes: ArrayLike) -> FloatArray:
     x = np.asarray(x_nodes, dtype=float)
-    if x.ndim != 1 or x.size == 0 or not np.all(np.isfinite(x)):
+    if x.ndim != 1 or x.size == 0 or not np.isfinite(x).all():
         raise ValueError("x_nodes must be a non-empty 1-D array of finite positions (m)")
-    if np.any(np.diff(x) <= 0.0):
+    if (x[1:] <= x[:-1]).any():
         raise ValueError("x_nodes must be strictly increasing")
     return x
 
@@ -284,7 +299,8 @@ class WindField:
         if t.ndim != 1 or t.size < 2 or t[0] != 0.0:
             raise ValueError("t must be a 1-D array of at least two times starting at 0 s")
         step = np.diff(t)
-        if not np.allclose(step, step[0], rtol=1e-9, atol=0.0) or step[0] <= 0.0:
+        # np.allclose(step, step[0], rtol=1e-9, atol=0), without its per-call overhead.
+        if step[0] <= 0.0 or np.abs(step - step[0]).max() > 1e-9 * step[0]:
             raise ValueError("t must be uniformly spaced and increasing")
         shape = (t.size, np.asarray(self.x).size)
         if np.shape(self.u) != shape or np.shape(self.w) != shape:
@@ -381,42 +397,38 @@ def node_positions(x_start: float, x_end: float, spacing: float) -> FloatArray:
     return np.arange(k0, k1 + 1) * float(spacing)
 
 
-def _component(
-    psd: FloatArray,
-    freq: FloatArray,
-    decay: float,
-    mean_speed: float,
-    x: FloatArray,
-    phases: FloatArray,
-    dn: float,
-    fft_len: int,
-    nt: int,
-) -> FloatArray:
-    """One component at all nodes, (nt, nx), by Deodatis' double-indexed sum (module docstring).
+def _synthesis_factors(
+    params: WindParams, mean_speed: float, x: FloatArray, fft_len: int
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """The seed-independent factors of the synthesis (module docstring), cached.
 
-    freq, psd and phases have shape (N, N_nodes): entry (l, m) belongs to source node m at
-    frequency n_ml = (l + (m + 1) / N_nodes) dn, which is FFT bin l * N_nodes + m + 1.
+    Returns ``innovation`` (N_nodes, 2, N): sqrt(2 G(n_l) dn) sqrt(1 - rho_j^2) (times the
+    fft_len / 2 that turns the irfft into the cosine sum), and ``rho`` (N_nodes - 1, 2, N):
+    rho_j = exp(-C n_l (x_j - x_{j-1}) / U), for u (index 0) and w (index 1) at n_l = l dn.
     """
-    n_nodes = x.size
-    a = decay * freq / mean_speed  # (N, n_nodes), > 0 since freq > 0
-    # |H_jm(n_ml)| sqrt(2 dn) = sqrt(2 G dn) L_jm; the factor fft_len / 2 turns the irfft
-    # (which averages over fft_len bins and counts each positive bin twice) into the cosine sum.
-    source = (
-        np.sqrt(2.0 * psd * dn) * _innovation_scale(a, x) * np.exp(1j * phases) * (0.5 * fft_len)
-    )
-    n_bins = source.size
-    out = np.empty((nt, n_nodes))
-    batch = max(1, _FFT_BATCH_ELEMENTS // fft_len)
-    for j0 in range(0, n_nodes, batch):
-        j = np.arange(j0, min(j0 + batch, n_nodes))
-        lag = x[j, None] - x[None, :]  # x_j - x_m, negative above the diagonal
-        attenuation = np.exp(-a * np.maximum(lag, 0.0)[:, None, :])
-        attenuation *= (lag >= 0.0)[:, None, :]
-        coeff = np.zeros((j.size, fft_len // 2 + 1), dtype=complex)
-        bins = coeff[:, 1 : n_bins + 1].reshape(j.size, *source.shape)  # a view into coeff
-        np.multiply(attenuation, source, out=bins)
-        out[:, j] = np.fft.irfft(coeff, n=fft_len, axis=-1)[:, :nt].T
-    return out
+    return _cached_factors(params, float(mean_speed), x.tobytes(), fft_len)
+
+
+@lru_cache(maxsize=16)
+def _cached_factors(
+    params: WindParams, mean_speed: float, x_bytes: bytes, fft_len: int
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    x = np.frombuffer(x_bytes, dtype=np.float64)
+    dt = params.time_step_s
+    n_freq = fft_len // params.time_oversampling  # the top line n_freq dn <= f_max
+    dn = 1.0 / (fft_len * dt)
+    freq = np.arange(1, n_freq + 1) * dn
+    psd = np.stack([params.u_psd(freq, mean_speed), params.w_psd(freq, mean_speed)])
+    a = np.array([params.decay_u, params.decay_w])[:, None] * freq / mean_speed  # (2, N)
+    # |H_jm(n)| sqrt(2 dn) = sqrt(2 G dn) L_jm; the factor fft_len / 2 turns the irfft (which
+    # averages over fft_len bins and counts each positive bin twice) into the cosine sum.
+    amplitude = np.sqrt(2.0 * psd * dn) * (0.5 * fft_len)
+    scale = _innovation_scale(np.broadcast_to(a[:, :, None], (*a.shape, x.size)), x)
+    innovation = (amplitude[:, :, None] * scale).transpose(2, 0, 1).astype(np.float32)
+    rho = np.exp(-a[None, :, :] * np.diff(x)[:, None, None]).astype(np.float32)
+    for array in (innovation, rho):
+        array.setflags(write=False)
+    return innovation, rho
 
 
 def _time_steps(params: WindParams, duration_s: float) -> int:
@@ -445,15 +457,16 @@ def simulate_wind_field(
     duration_s: float,
     rng: np.random.Generator,
 ) -> WindField:
-    """Simulate u and w fluctuations at x_nodes over [0, duration_s] (Deodatis 1996).
+    """Simulate u and w fluctuations at x_nodes over [0, duration_s] (spectral representation,
+    Shinozuka and Jan 1972; module docstring).
 
     Time grid: dt = params.time_step_s and nt = ceil(duration_s / dt) + 1 samples from t = 0,
     so t[-1] >= duration_s (up to 1e-9 dt of rounding, which :meth:`WindField.at` accepts).
-    Frequency step: dn = N_nodes / (fft_len dt), with the FFT length
-    fft_len >= N_nodes * time_oversampling * (floor((nt - 1) / time_oversampling) + 1) rounded
-    up to a fast size; then 1 / dn > duration_s, so no source, and hence the sample, repeats
-    within the duration (Deodatis' period is N_nodes / dn). The frequencies
-    n_ml = (l + m / N_nodes) dn lie in (0, f_max_hz], the highest within dn of f_max_hz.
+    Frequency step: dn = 1 / (fft_len dt), with the FFT length
+    fft_len >= time_oversampling * (floor((nt - 1) / time_oversampling) + 1) >= nt rounded up
+    to a fast size; then the period 1 / dn exceeds duration_s, so the sample does not repeat
+    within the duration. The N = floor(fft_len / time_oversampling) frequencies n_l = l dn lie
+    in (0, f_max_hz], the highest within dn of f_max_hz.
 
     The phases are drawn from rng alone (u first, then w) and their number does not depend on
     mean_speed, so the same rng state gives the same field, and zero wind leaves rng in the
@@ -472,9 +485,8 @@ def simulate_wind_field(
     n_steps = _time_steps(params, duration_s)
     nt = n_steps + 1
     check_field_size(params, duration_s, n_nodes)
-    fft_len = next_fast_len(n_nodes * oversampling * (n_steps // oversampling + 1), real=True)
-    n_freq = fft_len // (n_nodes * oversampling)  # N frequencies per source; top bin <= f_max
-    dn = n_nodes / (fft_len * dt)
+    fft_len = next_fast_len(oversampling * (n_steps // oversampling + 1), real=True)
+    n_freq = fft_len // oversampling  # N frequencies; the top one n_freq dn <= f_max
     t = np.arange(nt) * dt
 
     phases = rng.uniform(0.0, 2.0 * np.pi, size=(2, n_freq, n_nodes))
@@ -482,8 +494,24 @@ def simulate_wind_field(
         zeros = np.zeros((nt, n_nodes))
         return WindField(x=x, t=t, u=zeros, w=zeros.copy(), mean_speed=float(mean_speed))
 
-    freq = (np.arange(1, n_freq * n_nodes + 1) * (dn / n_nodes)).reshape(n_freq, n_nodes)
-    grid = {"freq": freq, "mean_speed": mean_speed, "x": x, "dn": dn, "fft_len": fft_len, "nt": nt}
-    u = _component(params.u_psd(freq, mean_speed), decay=params.decay_u, phases=phases[0], **grid)
-    w = _component(params.w_psd(freq, mean_speed), decay=params.decay_w, phases=phases[1], **grid)
+    innovation, rho = _synthesis_factors(params, mean_speed, x, fft_len)
+    # Source amplitudes sqrt(2 G dn) sqrt(1 - rho_j^2) exp(i phi_lj) by node, (N_nodes, 2, N).
+    ph = phases.transpose(2, 0, 1).astype(np.float32)
+    lines = np.empty(ph.shape, dtype=np.complex64)
+    np.multiply(np.cos(ph), innovation, out=lines.real)
+    np.multiply(np.sin(ph), innovation, out=lines.imag)
+    # L applied to them: the first-order recursion along the span (module docstring).
+    for j in range(1, n_nodes):
+        lines[j] += rho[j - 1] * lines[j - 1]
+    # Bin 0 (the mean) stays 0, bins 1..N carry the lines n_l.
+    coeff = np.zeros((n_nodes, 2, n_freq + 1), dtype=np.complex64)
+    coeff[:, :, 1:] = lines
+    u = np.empty((nt, n_nodes))
+    w = np.empty((nt, n_nodes))
+    batch = max(1, _FFT_BATCH_ELEMENTS // (2 * fft_len))
+    for j0 in range(0, n_nodes, batch):
+        j1 = min(j0 + batch, n_nodes)
+        samples = irfft(coeff[j0:j1], n=fft_len, axis=-1)  # zero-padded above f_max
+        u[:, j0:j1] = samples[:, 0, :nt].T
+        w[:, j0:j1] = samples[:, 1, :nt].T
     return WindField(x=x, t=t, u=u, w=w, mean_speed=float(mean_speed))

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 from scipy import integrate, signal
+from scipy.fft import next_fast_len
 
 from maglev_env.wind import (
     WindField,
@@ -184,6 +185,31 @@ def test_simulated_coherence_matches_davenport(component: str, decay: float, lag
     np.testing.assert_allclose(co[band], target[band], atol=0.12)
     assert np.mean(co[band] - target[band]) == pytest.approx(0.0, abs=0.04)
     assert np.mean(np.abs(quad[band])) < 0.05
+
+
+def test_field_is_the_cosine_sum_of_the_cholesky_factor() -> None:
+    # The FFT and the recursion along the span against the simulation formula written out:
+    # f_j(t) = sum_m sum_l sqrt(2 G(n_l) dn) L_jm(n_l) cos(2 pi n_l t + phi_ml), L from
+    # davenport_cholesky, on uneven nodes, with the phases drawn as simulate_wind_field does.
+    x = np.array([0.0, 10.0, 35.0, 37.0, 80.0])
+    duration = 3.0
+    field = simulate_wind_field(PARAMS, U, x, duration, np.random.default_rng(4))
+    n_steps = field.t.size - 1
+    oversampling = PARAMS.time_oversampling
+    fft_len = next_fast_len(oversampling * (n_steps // oversampling + 1), real=True)
+    n_freq = fft_len // oversampling
+    dn = 1.0 / (fft_len * field.dt)
+    phases = np.random.default_rng(4).uniform(0.0, 2.0 * np.pi, size=(2, n_freq, x.size))
+    n = np.arange(1, n_freq + 1) * dn
+    for k, (psd, decay) in enumerate(
+        [(PARAMS.u_psd, PARAMS.decay_u), (PARAMS.w_psd, PARAMS.decay_w)]
+    ):
+        h = np.sqrt(2.0 * psd(n, U) * dn)[:, None, None] * davenport_cholesky(n, x, U, decay)
+        angle = 2.0 * np.pi * n[None, :, None] * field.t[:, None, None] + phases[k][None, :, :]
+        expected = np.einsum("ljm,tlm->tj", h, np.cos(angle))
+        got = field.u if k == 0 else field.w
+        # Single-precision synthesis: about 1e-7 of the amplitude, summed over N x N_nodes lines.
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-5 * np.abs(expected).max())
 
 
 # --- reproducibility, zero wind, time grid -----------------------------------------------------

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from maglev_env import metrics
+from maglev_env import iso2631, metrics
 from maglev_env.metrics import (
     WEIGHTING_MAGNITUDE_TOLERANCE,
     OnlineWeighting,
@@ -65,8 +65,8 @@ def test_analog_response_asymptotes() -> None:
     # (f5/f6)^2 at low and 1 at high frequency before the transition takes over.
     assert weighting_response("Wk", 0.0) == 0.0
     assert abs(weighting_response("Wd", 0.0)) == 0.0
-    wk = metrics._analog_factors("Wk")["step"]
-    low = abs(metrics._eval_factor(wk, np.array(0.0j)))
+    wk = iso2631._analog_factors("Wk")["step"]
+    low = abs(iso2631._eval_factor(wk, np.array(0.0j)))
     assert low == pytest.approx((2.37 / 3.35) ** 2, rel=1e-12)
     # Above f2 the response falls as f^-3 (transition f^-1 times low-pass f^-2).
     ratio = weighting_magnitude("Wk", 4000.0) / weighting_magnitude("Wk", 2000.0)

@@ -40,57 +40,23 @@ from numpy.typing import ArrayLike
 
 from ._checks import finite_array, finite_scalar, positive_scalar, signal_1d
 from .arrays import FloatArray
-from .iso2631 import (
-    FS_MAX_HZ,
-    FS_MIN_HZ,
-    WEIGHTING_MAGNITUDE_TOLERANCE,
-    ComplexArray,
-    OnlineWeighting,
-    WeightingKind,
-    check_sample_rate,
-    combined_vibration_total,
-    comfort_label,
-    vdv,
-    weighted_rms,
-    weighted_signal,
-    weighting_magnitude,
-    weighting_response,
-    weighting_sos,
-)
 
-__all__ = [
-    "BOGIE_X_M",
-    "FLOOR_POINTS",
-    "FS_MAX_HZ",
-    "FS_MIN_HZ",
-    "N_VEHICLE_DOF",
-    "SPERLING_BAND_HZ",
-    "WEIGHTING_MAGNITUDE_TOLERANCE",
-    "ComplexArray",
-    "Direction",
-    "OnlineWeighting",
-    "PsdLimitResult",
-    "WeightingKind",
-    "acceleration_stats",
-    "check_sample_rate",
-    "combined_vibration_total",
-    "comfort_label",
-    "default_nperseg",
-    "floor_accelerations",
-    "one_sided_psd",
-    "psd_limit_check",
-    "ride_summary",
-    "sperling",
-    "sperling_from_psd",
-    "sperling_label",
-    "sperling_weighting",
-    "vdv",
-    "weighted_rms",
-    "weighted_signal",
-    "weighting_magnitude",
-    "weighting_response",
-    "weighting_sos",
-]
+# The ISO 2631-1 names stay importable from here (explicit re-exports).
+from .iso2631 import FS_MAX_HZ as FS_MAX_HZ
+from .iso2631 import FS_MIN_HZ as FS_MIN_HZ
+from .iso2631 import WEIGHTING_MAGNITUDE_TOLERANCE as WEIGHTING_MAGNITUDE_TOLERANCE
+from .iso2631 import ComplexArray as ComplexArray
+from .iso2631 import OnlineWeighting as OnlineWeighting
+from .iso2631 import WeightingKind as WeightingKind
+from .iso2631 import check_sample_rate as check_sample_rate
+from .iso2631 import combined_vibration_total as combined_vibration_total
+from .iso2631 import comfort_label as comfort_label
+from .iso2631 import vdv as vdv
+from .iso2631 import weighted_rms as weighted_rms
+from .iso2631 import weighted_signal as weighted_signal
+from .iso2631 import weighting_magnitude as weighting_magnitude
+from .iso2631 import weighting_response as weighting_response
+from .iso2631 import weighting_sos as weighting_sos
 
 Direction = Literal["vertical", "lateral"]
 

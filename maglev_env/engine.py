@@ -25,7 +25,7 @@ from .coupled import CoupledState, CoupledSystem
 from .params import check_speed_kmh
 from .roughness import RoughnessProfile, generate_profile_arrays
 from .vehicle import VehicleModel, utm01_model, utm01_modes
-from .wind import WindField, node_positions, simulate_wind_field
+from .wind import WindField, WindSpectrum, node_positions, wind_spectrum
 
 if TYPE_CHECKING:
     from ._kernel import Packed
@@ -154,13 +154,14 @@ class CrossingEngine:
         self.bridge_force_static = np.zeros((b, n))  # mean-wind modal forces
         self.state = CoupledState(*(np.zeros((b, self.system.n_dof)) for _ in range(3)))
         self._member_ready = np.zeros(b, dtype=bool)
+        self._member_constants: list[tuple[float, float] | None] = [None] * b
         # The compiled substep loop when numba is installed (MAGLEV_ENV_NO_NUMBA=1 disables);
         # numba itself is imported on the first compiled step.
         self.use_kernel = kernel_available()
         self._packed: Packed | None = None  # the compiled step's constants (_kernel_packed)
-        # Fields of the member reset last (for inspection); the profile is built when asked for.
+        # Fields of the member reset last (for inspection), built when asked for.
         self._last_profile: tuple[FloatArray, FloatArray] | RoughnessProfile | None = None
-        self.last_wind_field: WindField | None = None
+        self._last_wind: WindSpectrum | WindField | None = None
         # The inputs at t = 0 of the member reset last (the task's first observation uses them).
         self.last_reset_inputs: dict[str, FloatArray] | None = None
 
@@ -173,6 +174,15 @@ class CrossingEngine:
         if isinstance(data, tuple):
             data = RoughnessProfile(self.rough_start, self.config.roughness.dx_m, *data)
             self._last_profile = data
+        return data
+
+    @property
+    def last_wind_field(self) -> WindField | None:
+        """The wind field of the member reset last (its samples are computed when asked for)."""
+        data = self._last_wind
+        if isinstance(data, WindSpectrum):
+            data = data.field()
+            self._last_wind = data
         return data
 
     def vehicle_model(self, load: float) -> VehicleModel:
@@ -216,30 +226,40 @@ class CrossingEngine:
         self.rough_x0, self.rough_dx = self.rough_start, cfg.roughness.dx_m
         self._last_profile = (values, slopes)
 
-        field = simulate_wind_field(
+        spectrum = wind_spectrum(
             cfg.wind, wind_speed, self.wind_nodes, duration + self.dt, wind_rng
         )
-        self.last_wind_field = field
-        nt = field.t.size
+        self._last_wind = spectrum
+        nt = spectrum.nt
         self._ensure_wind_rows(nt)
-        # u at the vehicle on the wind time grid (field.at at the samples, u only): linear
-        # between the two nodes around it.
-        k, frac = field.node_index_weights(self.x_start + speed * field.t)
+        u = spectrum.samples(0)
+        # u at the vehicle on the wind time grid (WindField.at at the samples, u only): linear
+        # between the two nodes around it, on the uniform node grid; the vehicle stays within
+        # the nodes, which reach one spacing beyond the route.
+        nodes = self.wind_nodes
+        s = (self.x_start + speed * spectrum.t - nodes[0]) * (1.0 / cfg.wind.node_spacing_m)
+        np.clip(s, 0.0, nodes.size - 1.0, out=s)
+        k = np.minimum(s.astype(np.intp), nodes.size - 2)
+        frac = s - k
         rows = np.arange(nt)
-        k1 = np.minimum(k + 1, field.x.size - 1)
-        u_vehicle = field.u[rows, k] * (1.0 - frac) + field.u[rows, k1] * frac
+        u_vehicle = u[rows, k] * (1.0 - frac) + u[rows, k + 1] * frac
         self.wind_u[i, :nt] = u_vehicle
         self.wind_u[i, nt:] = u_vehicle[-1]
         added = None
         if self.bridge is not None:
             added, static, per_u, per_w = self._bridge_wind_maps(wind_speed)
-            forces = field.u @ per_u
-            forces += field.w @ per_w
+            # w enters the modal forces only: combined before its FFT (6 instead of 39).
+            forces = u @ per_u
+            forces += spectrum.samples(1, per_w)
             forces += static
             self.bridge_force[i, :nt] = forces
             self.bridge_force[i, nt:] = forces[-1]
             self.bridge_force_static[i] = static
-        self.system.set_member(i, self.vehicle_model(load), added)
+        # The member's constants depend on its payload and mean wind only (their factorisation
+        # is some 10 % of a reset): kept while they stay the same.
+        if self._member_constants[i] != (load, wind_speed):
+            self.system.set_member(i, self.vehicle_model(load), added)
+            self._member_constants[i] = (load, wind_speed)
 
         self.speed[i], self.speed_kmh[i] = speed, speed_kmh
         self.wind_speed[i], self.load[i] = wind_speed, load

@@ -458,7 +458,7 @@ def simulate_wind_field(
     rng: np.random.Generator,
 ) -> WindField:
     """Simulate u and w fluctuations at x_nodes over [0, duration_s] (spectral representation,
-    Shinozuka and Jan 1972; module docstring).
+    Shinozuka and Jan 1972; module docstring): :func:`wind_spectrum`, then its samples.
 
     Time grid: dt = params.time_step_s and nt = ceil(duration_s / dt) + 1 samples from t = 0,
     so t[-1] >= duration_s (up to 1e-9 dt of rounding, which :meth:`WindField.at` accepts).
@@ -473,6 +473,83 @@ def simulate_wind_field(
     same state as any other speed. mean_speed = 0 (or below ``CALM_WIND_M_S``) gives zero
     fluctuations.
     """
+    return wind_spectrum(params, mean_speed, x_nodes, duration_s, rng).field()
+
+
+@dataclass(frozen=True, eq=False)
+class WindSpectrum:
+    """The Fourier lines of a simulated field, before the FFT (:func:`wind_spectrum`).
+
+    Linear combinations of the nodes' samples (modal loads) can be transformed directly, one
+    FFT per combination instead of one per node.
+
+    Attributes:
+        x: node positions (m).
+        dt: sample interval (s).
+        nt: number of samples (from t = 0).
+        fft_len: FFT length (the period is fft_len dt).
+        mean_speed: mean wind speed U (m/s).
+        lines: (N, 2, N_nodes) complex amplitudes of the lines n_l = l dn, l = 1..N, of u
+            (index 0) and w (index 1), scaled for ``irfft``; None for calm wind.
+    """
+
+    x: FloatArray
+    dt: float
+    nt: int
+    fft_len: int
+    mean_speed: float
+    lines: NDArray[np.complex64] | None
+
+    @property
+    def t(self) -> FloatArray:
+        """Sample times (s)."""
+        return np.arange(self.nt) * self.dt
+
+    def samples(self, component: int, weights: FloatArray | None = None) -> FloatArray:
+        """Samples (nt, N_nodes) of component 0 (u) or 1 (w) in m/s; with ``weights``
+        (N_nodes, k), the combinations sum_j weights[j, c] f_j(t) instead, (nt, k)."""
+        k = self.x.size if weights is None else weights.shape[1]
+        if self.lines is None:
+            return np.zeros((self.nt, k))
+        lines = self.lines[:, component]
+        if weights is not None:
+            lines = lines @ weights.astype(np.float32)
+        return self._transform(lines[:, None, :])[:, 0]
+
+    def field(self) -> WindField:
+        """The samples of u and w at the nodes as a :class:`WindField`."""
+        if self.lines is None:
+            zeros = np.zeros((self.nt, self.x.size))
+            u, w = zeros, zeros.copy()
+        else:
+            both = self._transform(self.lines)
+            u, w = both[:, 0], both[:, 1]
+        return WindField(x=self.x, t=self.t, u=u, w=w, mean_speed=float(self.mean_speed))
+
+    def _transform(self, lines: NDArray[np.complex64]) -> FloatArray:
+        """irfft of (N, c, k) lines (bin 0, the mean, is 0): (nt, c, k) float64 samples."""
+        n_lines, n_comp, k = lines.shape
+        out = np.empty((self.nt, n_comp, k))
+        # Time on the first axis, so that the output is (nt, node) in WindField's layout; in
+        # batches of nodes that bound the FFT's memory for long records.
+        coeff = np.zeros((n_lines + 1, n_comp, k), dtype=np.complex64)
+        coeff[1:] = lines
+        batch = max(1, _FFT_BATCH_ELEMENTS // (n_comp * self.fft_len))
+        for j0 in range(0, k, batch):
+            j1 = min(j0 + batch, k)
+            samples = irfft(coeff[:, :, j0:j1], n=self.fft_len, axis=0)  # zero-padded
+            out[:, :, j0:j1] = samples[: self.nt]
+        return out
+
+
+def wind_spectrum(
+    params: WindParams,
+    mean_speed: float,
+    x_nodes: ArrayLike,
+    duration_s: float,
+    rng: np.random.Generator,
+) -> WindSpectrum:
+    """The Fourier lines of :func:`simulate_wind_field`'s field (same arguments, same draws)."""
     if not (math.isfinite(mean_speed) and 0.0 <= mean_speed <= params.max_mean_speed_m_s):
         raise ValueError(
             f"mean_speed must be in [0, {params.max_mean_speed_m_s}] m/s, got {mean_speed!r}"
@@ -480,19 +557,16 @@ def simulate_wind_field(
     _require_positive("duration_s", duration_s)
     x = _check_nodes(x_nodes)
     n_nodes = x.size
-    dt = params.time_step_s
     oversampling = params.time_oversampling
     n_steps = _time_steps(params, duration_s)
-    nt = n_steps + 1
     check_field_size(params, duration_s, n_nodes)
     fft_len = next_fast_len(oversampling * (n_steps // oversampling + 1), real=True)
     n_freq = fft_len // oversampling  # N frequencies; the top one n_freq dn <= f_max
-    t = np.arange(nt) * dt
+    grid = {"x": x, "dt": params.time_step_s, "nt": n_steps + 1, "fft_len": fft_len}
 
     phases = rng.uniform(0.0, 2.0 * np.pi, size=(2, n_freq, n_nodes))
     if mean_speed < CALM_WIND_M_S:
-        zeros = np.zeros((nt, n_nodes))
-        return WindField(x=x, t=t, u=zeros, w=zeros.copy(), mean_speed=float(mean_speed))
+        return WindSpectrum(**grid, mean_speed=float(mean_speed), lines=None)
 
     innovation, rho = _synthesis_factors(params, mean_speed, x, fft_len)
     # Source amplitudes sqrt(2 G dn) sqrt(1 - rho_j^2) exp(i phi_lj) by node, (N_nodes, 2, N).
@@ -501,17 +575,10 @@ def simulate_wind_field(
     np.multiply(np.cos(ph), innovation, out=lines.real)
     np.multiply(np.sin(ph), innovation, out=lines.imag)
     # L applied to them: the first-order recursion along the span (module docstring).
+    carried = np.empty(lines.shape[1:], dtype=np.complex64)
     for j in range(1, n_nodes):
-        lines[j] += rho[j - 1] * lines[j - 1]
-    # Bin 0 (the mean) stays 0, bins 1..N carry the lines n_l.
-    coeff = np.zeros((n_nodes, 2, n_freq + 1), dtype=np.complex64)
-    coeff[:, :, 1:] = lines
-    u = np.empty((nt, n_nodes))
-    w = np.empty((nt, n_nodes))
-    batch = max(1, _FFT_BATCH_ELEMENTS // (2 * fft_len))
-    for j0 in range(0, n_nodes, batch):
-        j1 = min(j0 + batch, n_nodes)
-        samples = irfft(coeff[j0:j1], n=fft_len, axis=-1)  # zero-padded above f_max
-        u[:, j0:j1] = samples[:, 0, :nt].T
-        w[:, j0:j1] = samples[:, 1, :nt].T
-    return WindField(x=x, t=t, u=u, w=w, mean_speed=float(mean_speed))
+        np.multiply(rho[j - 1], lines[j - 1], out=carried)
+        lines[j] += carried
+    return WindSpectrum(
+        **grid, mean_speed=float(mean_speed), lines=np.ascontiguousarray(lines.transpose(2, 1, 0))
+    )

@@ -1,34 +1,50 @@
 """Performance figures of the environments: ``python -m maglev_env bench [--json] [--quick]``.
 
 Everything runs on the default scenario (``MaglevBridge-v0``: 100 km/h, 20 m/s mean wind,
-0.01 s control step, 0.002 s physics step) with zero actions: the passive suspension, whose
-gaps leave their band in about half of these crossings (seed 0 after 870 of 3096 steps), so the
-episodes end at their natural places.
+0.01 s control step, 0.002 s physics step). The passive figures use zero actions: the passive
+suspension, whose gaps leave their band in about half of these crossings, so the episodes end at
+their natural places. What training sees is measured too: random actions of amplitude 0.3 and 1
+(uniform on [-a, a], a fresh draw each step), under which crossings end earlier and members
+reset more often.
 
 Method:
 
 - Throughputs and step costs are the best of ``repeats`` timed blocks (``time.perf_counter``)
   after warm-up steps. As with ``timeit``, the best block is the one least disturbed by other
-  processes on the machine; slower blocks measure the neighbours, not the code.
+  processes on the machine; slower blocks measure the neighbours, not the code. Random actions
+  are drawn before each block, outside the timing.
 - Single environments reset when an episode ends, inside the timed block (Pendulum-v1 every 200
-  steps, the maglev task where its crossing ends); the native vector environment autoresets by
-  itself. The single environment and Pendulum-v1 are timed in alternating blocks (twice
-  ``repeats`` each), so that drifts of the machine's speed hit both alike.
+  steps, the maglev task where its crossing ends). The single environment and Pendulum-v1 are
+  timed in alternating blocks (twice ``repeats`` each), so that drifts of the machine's speed hit
+  both alike; Pendulum-v1 gets random actions of the same amplitude (relative to its torque
+  range) as the maglev environment in each pairing.
+- The native vector environment autoresets by itself. Each of its figures first runs
+  ``vector_warmup_steps`` vector steps untimed, long enough for the members' episodes to fall
+  out of step, so that the timed blocks see resets at their steady rate;
+  ``vector_episodes_per_1k`` counts the episodes that ended per 1000 env steps of the best block.
+  ``vector_vs_pendulum`` divides by the best Pendulum-v1 figure of the run (the fastest spell of
+  the machine, so the ratios are not flattered).
 - ``realtime_factor``: simulated time over the wall time of one whole ``simulate()`` call, field
   generation and static solve included (best of ``crossings`` runs).
-- ``reset_s``: mean ``env.reset()`` time over ``resets`` new seeds (best of ``repeats`` means).
+- ``reset_s``: mean ``env.reset()`` time of the single environment over ``resets`` new seeds
+  (best of ``repeats`` means): one member reset, wind field, roughness and static solve
+  included. ``vector_reset_s``: ``reset(seed=...)`` of a 64-member vector environment over 64.
 - ``memory_mb``: tracemalloc peak (numpy buffers included; 1 MB = 10^6 bytes) while making,
   resetting and stepping 5 times an environment, minus what was allocated before, per member:
   the single environment, and a native vector environment of 64 members divided by 64. Caches
   shared by all environments are filled beforehand, so they do not count. The peak is mostly
   scratch space of construction and reset (one member at a time), hence far lower per member in
   the vector environment; ``held_per_env_*`` is what stays allocated after those steps.
-- ``ppo_fps``: PPO with the train.py defaults (``agents.training.resolve(TrainArgs())``) learns one
-  rollout (n_steps x n_envs) as warm-up, then ``ppo_rollouts`` more are timed: timesteps / wall
-  time, as SB3 reports ``fps``. ``ppo_env_fraction`` is the share of that wall time spent in
-  ``MaglevSB3VecEnv.step_wait`` (physics and autoresets). Both are null without
-  stable-baselines3 or where the repository's ``agents`` package is not importable (run from
-  the repository root); torch is imported only there.
+- ``ppo_fps``: stable-baselines3 PPO with fixed settings (``PPO_SETTINGS``: 8 single
+  environments in SB3's DummyVecEnv, 512 steps per rollout and environment, one torch thread)
+  learns one rollout as warm-up, then ``ppo_rollouts`` more are timed: timesteps / wall time, as
+  SB3 reports ``fps``. ``ppo_env_fraction`` is the share of that wall time spent in the
+  environments' ``step_wait`` (physics and autoresets). Both are null without
+  stable-baselines3; torch is imported only there.
+- ``ppo_side_by_side``: the same measurement in a fresh process alone, then in two processes
+  at once (each with one torch and one numba thread, as two trainings on a 2-core machine are
+  run): both processes' fps and their sum over the fps alone. Null with ``--quick`` or
+  without stable-baselines3.
 
 ``add_parser`` and ``run`` plug the command into :mod:`maglev_env.cli`.
 """
@@ -38,9 +54,11 @@ from __future__ import annotations
 import argparse
 import gc
 import importlib.metadata
+import importlib.util
 import json
 import os
 import platform
+import subprocess
 import sys
 import time
 import tracemalloc
@@ -56,27 +74,49 @@ from .simulate import Scenario, SimulationConfig, simulate
 
 ENV_ID = "MaglevBridge-v0"
 VECTOR_SIZES = (1, 16, 64, 256)
+RANDOM_VECTOR_SIZES = (16, 64, 256)
+AMPLITUDES = (0.3, 1.0)
+"""Amplitudes of the random actions (uniform on [-a, a], a fresh draw every step)."""
 MODES_PER_FAMILY = (2, 4, 8, 16)
 """Three mode families (vertical, transverse, torsional): 6, 12, 24 and 48 bridge modes."""
 MEMORY_VECTOR_SIZE = 64
+RESET_VECTOR_SIZE = 64
 CROSSING = Scenario(case="bridge-wind", speed_kmh=100.0, wind_speed=20.0, seed=0)
+PPO_SETTINGS: dict[str, Any] = {
+    "n_envs": 8,
+    "n_steps": 512,
+    "batch_size": 512,
+    "n_epochs": 10,
+    "learning_rate": 1.0e-4,
+    "policy_kwargs": {"net_arch": {"pi": [128, 128], "vf": [128, 128]}},
+}
+"""PPO of the throughput figures: fixed here, so that figures of different versions compare."""
 
 KEYS = (
     "single_steps_per_s",
     "pendulum_steps_per_s",
     "single_vs_pendulum",
+    "single_random_steps_per_s",
+    "single_random_pendulum_steps_per_s",
+    "single_random_vs_pendulum",
     "vector_steps_per_s",
+    "vector_random_steps_per_s",
+    "vector_vs_pendulum",
+    "vector_episodes_per_1k",
     "realtime_factor",
     "reset_s",
+    "vector_reset_s",
     "mode_scaling",
     "memory_mb",
     "ppo_fps",
     "ppo_env_fraction",
+    "ppo_side_by_side",
     "machine",
     "quick",
     "wall_s",
 )
-"""Top-level keys of ``--json``."""
+"""Top-level keys of ``--json``. Figures by amplitude are keyed "0", "0.3" and "1", by
+``num_envs`` "1", "16", "64" and "256"."""
 
 
 @dataclass(frozen=True)
@@ -85,15 +125,18 @@ class Budget:
 
     Attributes:
         repeats: timed blocks per throughput figure (the best one is kept).
-        warmup_steps: untimed steps before the first block.
+        warmup_steps: untimed steps before the first block of a single environment.
         single_steps: steps per block of a single environment (maglev and mode scaling).
         pendulum_steps: steps per block of Pendulum-v1 (cheap, so many more).
         vector_env_steps: environment steps per block of a vector environment, spread over
-            ``num_envs`` members, but at least ``min_vector_steps`` vector steps.
-        min_vector_steps: see ``vector_env_steps``.
+            ``num_envs`` members, but at least ``min_vector_steps`` and at most
+            ``max_vector_steps`` vector steps.
+        min_vector_steps, max_vector_steps: see ``vector_env_steps``.
+        vector_warmup_steps: untimed vector steps before the first block (module docstring).
         resets: resets averaged per block of ``reset_s``.
         crossings: passive crossings timed (best kept).
         ppo_rollouts: PPO rollouts timed after the warm-up rollout.
+        side_by_side: whether to time two PPO processes at once against one alone.
     """
 
     repeats: int
@@ -102,22 +145,28 @@ class Budget:
     pendulum_steps: int
     vector_env_steps: int
     min_vector_steps: int
+    max_vector_steps: int
+    vector_warmup_steps: int
     resets: int
     crossings: int
     ppo_rollouts: int
+    side_by_side: bool
 
     @classmethod
     def full(cls) -> Budget:
         return cls(
             repeats=5,
             warmup_steps=50,
-            single_steps=2000,
+            single_steps=3000,
             pendulum_steps=20_000,
-            vector_env_steps=4000,
+            vector_env_steps=60_000,
             min_vector_steps=40,
+            max_vector_steps=4000,
+            vector_warmup_steps=1500,
             resets=10,
             crossings=3,
             ppo_rollouts=2,
+            side_by_side=True,
         )
 
     @classmethod
@@ -127,11 +176,14 @@ class Budget:
             warmup_steps=10,
             single_steps=300,
             pendulum_steps=5000,
-            vector_env_steps=500,
+            vector_env_steps=2000,
             min_vector_steps=10,
+            max_vector_steps=400,
+            vector_warmup_steps=20,
             resets=3,
             crossings=1,
             ppo_rollouts=1,
+            side_by_side=False,
         )
 
 
@@ -143,6 +195,17 @@ def _progress(message: str) -> None:
 def _zeros(space: gym.Space) -> np.ndarray:
     """The zero action of a Box space (no control: the passive suspension)."""
     return np.zeros(space.shape or (), dtype=np.float32)
+
+
+def _actions(space: gym.Space, amplitude: float, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` actions uniform on amplitude times the Box's range (zeros for amplitude 0)."""
+    assert isinstance(space, gym.spaces.Box)
+    shape = (n, *space.shape)
+    if amplitude == 0.0:
+        return np.zeros(shape, dtype=np.float32)
+    u = rng.uniform(-1.0, 1.0, shape)
+    mid, half = (space.high + space.low) / 2.0, (space.high - space.low) / 2.0
+    return (mid + amplitude * half * u).astype(np.float32)
 
 
 def _best_rate(block: Callable[[], int], repeats: int) -> float:
@@ -158,65 +221,76 @@ def _best_rate(block: Callable[[], int], repeats: int) -> float:
 
 def _single_env_rate(env: gym.Env, budget: Budget, steps: int) -> float:
     """Agent steps per second of a single environment with zero actions."""
-    action = _zeros(env.action_space)
     env.reset(seed=0)
-
-    def block(n: int) -> int:
-        for _ in range(n):
-            _, _, terminated, truncated, _ = env.step(action)
-            if terminated or truncated:
-                env.reset()
-        return n
-
-    block(budget.warmup_steps)
-    return _best_rate(lambda: block(steps), budget.repeats)
+    rng = np.random.default_rng(0)  # unused: zero actions draw nothing
+    _steps(env, _actions(env.action_space, 0.0, budget.warmup_steps, rng))
+    actions = _actions(env.action_space, 0.0, steps, rng)
+    return _best_rate(lambda: _steps(env, actions), budget.repeats)
 
 
-def _paired_rates(env: gym.Env, pendulum: gym.Env, budget: Budget) -> tuple[float, float]:
-    """Steps per second of ``env`` and of ``pendulum``, timed in alternating blocks.
+def _paired_rates(
+    env: gym.Env, pendulum: gym.Env, budget: Budget, amplitude: float = 0.0
+) -> tuple[float, float]:
+    """Steps per second of ``env`` and of ``pendulum``, timed in alternating blocks, with
+    random actions of ``amplitude`` (0: zero actions).
 
     The machine's speed drifts (a virtual CPU shares its core with others), so the two best
     blocks are taken from interleaved rounds rather than from two separate series: both then
     see the same fast and slow spells, and their ratio is what it would be on a steady machine.
     """
+    rng = np.random.default_rng(1)
     rates: tuple[list[float], list[float]] = ([], [])
     steps = (budget.single_steps, budget.pendulum_steps)
     for e in (env, pendulum):
         e.reset(seed=0)
-        _steps(e, budget.warmup_steps)
+        _steps(e, _actions(e.action_space, amplitude, budget.warmup_steps, rng))
     for _ in range(2 * budget.repeats):
         for k, e in enumerate((env, pendulum)):
+            actions = _actions(e.action_space, amplitude, steps[k], rng)
             gc.collect()
             start = time.perf_counter()
-            _steps(e, steps[k])
+            _steps(e, actions)
             rates[k].append(steps[k] / (time.perf_counter() - start))
     return max(rates[0]), max(rates[1])
 
 
-def _steps(env: gym.Env, n: int) -> None:
-    """``n`` zero-action steps, resetting where an episode ends."""
-    action = _zeros(env.action_space)
-    for _ in range(n):
+def _steps(env: gym.Env, actions: np.ndarray) -> int:
+    """One step per row of ``actions``, resetting where an episode ends; returns the count."""
+    for action in actions:
         _, _, terminated, truncated, _ = env.step(action)
         if terminated or truncated:
             env.reset()
+    return len(actions)
 
 
-def _vector_rate(num_envs: int, budget: Budget) -> float:
-    """Environment steps per second (num_envs x vector steps / s) of the native vector env."""
+def _vector_rate(num_envs: int, budget: Budget, amplitude: float = 0.0) -> tuple[float, float]:
+    """(environment steps per second, episodes ended per 1000 environment steps) of the
+    native vector env with random actions of ``amplitude``, autoresets included."""
     env = gym.make_vec(ENV_ID, num_envs=num_envs)
+    rng = np.random.default_rng(2)
     try:
         env.reset(seed=0)
-        actions = _zeros(env.action_space)
         steps = max(budget.min_vector_steps, budget.vector_env_steps // num_envs)
+        steps = min(steps, budget.max_vector_steps)
 
-        def block(n: int) -> int:
-            for _ in range(n):
-                env.step(actions)
-            return n * num_envs
+        def block(actions: np.ndarray) -> int:
+            ended = 0
+            for action in actions:
+                _, _, terminated, truncated, _ = env.step(action)
+                ended += int(np.count_nonzero(terminated | truncated))
+            return ended
 
-        block(max(2, budget.warmup_steps // 5))
-        return _best_rate(lambda: block(steps), budget.repeats)
+        block(_actions(env.action_space, amplitude, budget.vector_warmup_steps, rng))
+        best, episodes = 0.0, 0.0
+        for _ in range(budget.repeats):
+            actions = _actions(env.action_space, amplitude, steps, rng)
+            gc.collect()
+            start = time.perf_counter()
+            ended = block(actions)
+            rate = steps * num_envs / (time.perf_counter() - start)
+            if rate > best:
+                best, episodes = rate, 1000.0 * ended / (steps * num_envs)
+        return best, episodes
     finally:
         env.close()
 
@@ -232,6 +306,7 @@ def _realtime_factor(budget: Budget) -> float:
 
 
 def _reset_seconds(budget: Budget) -> float:
+    """Mean ``reset(seed=...)`` time of the single environment (best of ``repeats`` means)."""
     env = gym.make(ENV_ID)
     try:
         env.reset(seed=0)
@@ -241,6 +316,22 @@ def _reset_seconds(budget: Budget) -> float:
             for _ in range(budget.resets):
                 env.reset(seed=next(seeds))
             return budget.resets
+
+        return 1.0 / _best_rate(block, budget.repeats)
+    finally:
+        env.close()
+
+
+def _vector_reset_seconds(budget: Budget) -> float:
+    """``reset(seed=...)`` of a RESET_VECTOR_SIZE-member vector environment, per member."""
+    env = gym.make_vec(ENV_ID, num_envs=RESET_VECTOR_SIZE)
+    try:
+        env.reset(seed=0)
+        seeds = iter(range(1, 1 + budget.repeats))
+
+        def block() -> int:
+            env.reset(seed=RESET_VECTOR_SIZE * next(seeds))
+            return RESET_VECTOR_SIZE
 
         return 1.0 / _best_rate(block, budget.repeats)
     finally:
@@ -310,22 +401,17 @@ def _ppo(budget: Budget) -> tuple[float | None, float | None]:
     try:
         import torch
         from stable_baselines3 import PPO
-
-        from agents.training import TrainArgs, make_vec_env, resolve
+        from stable_baselines3.common.vec_env import DummyVecEnv
     except ImportError:
         return None, None
 
-    cfg = resolve(TrainArgs())
-    hp = dict(cfg["hyperparams"])
-    policy = hp.pop("policy", "MlpPolicy")
+    settings = dict(PPO_SETTINGS)
+    n_envs = settings.pop("n_envs")
     threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # as agents.training.train does
-    venv = make_vec_env(
-        cfg["env_id"], cfg["env_kwargs"], cfg["n_envs"], cfg["seed"], cfg["normalize"]
-    )
+    torch.set_num_threads(1)  # one thread per training, as on a 2-core machine
+    venv = DummyVecEnv([lambda: gym.make(ENV_ID) for _ in range(n_envs)])
     try:
-        inner = venv.unwrapped
-        step_wait = inner.step_wait
+        step_wait = venv.step_wait
         in_env = [0.0]
 
         def timed_step_wait() -> Any:
@@ -335,9 +421,9 @@ def _ppo(budget: Budget) -> tuple[float | None, float | None]:
             finally:
                 in_env[0] += time.perf_counter() - start
 
-        inner.step_wait = timed_step_wait  # type: ignore[method-assign]
-        model = PPO(policy, venv, seed=cfg["seed"], device="cpu", verbose=0, **hp)
-        rollout = int(hp.get("n_steps", 2048)) * cfg["n_envs"]
+        venv.step_wait = timed_step_wait  # type: ignore[method-assign]
+        model = PPO("MlpPolicy", venv, seed=0, device="cpu", verbose=0, **settings)
+        rollout = int(settings["n_steps"]) * n_envs
         model.learn(rollout)  # warm-up: first reset, first rollout and update
         in_env[0] = 0.0
         done = model.num_timesteps
@@ -349,6 +435,49 @@ def _ppo(budget: Budget) -> tuple[float | None, float | None]:
     finally:
         venv.close()
         torch.set_num_threads(threads)
+
+
+def _ppo_child(rollouts: int) -> None:
+    """Entry point of a side-by-side process: prints ``[fps, env_fraction]`` as JSON."""
+    budget = Budget.quick()
+    budget = Budget(**{**budget.__dict__, "ppo_rollouts": rollouts})
+    print(json.dumps(list(_ppo(budget))))
+
+
+def _ppo_processes(count: int, rollouts: int) -> list[float] | None:
+    """PPO fps of ``count`` processes started together (one torch and one numba thread each)."""
+    env = dict(os.environ, OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    code = f"from maglev_env.bench import _ppo_child; _ppo_child({rollouts})"
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env
+        )
+        for _ in range(count)
+    ]
+    fps = []
+    for proc in procs:
+        out, _ = proc.communicate()
+        if proc.returncode != 0:
+            return None
+        value = json.loads(out.decode().strip().splitlines()[-1])[0]
+        if value is None:
+            return None
+        fps.append(float(value))
+    return fps
+
+
+def _ppo_side_by_side(budget: Budget) -> dict[str, Any] | None:
+    """Two PPO trainings at once against one alone (module docstring), or None."""
+    if not budget.side_by_side or importlib.util.find_spec("stable_baselines3") is None:
+        return None
+    # More rollouts than ppo_fps: the two processes' imports and warm-ups must not overlap
+    # with the other's timed part by much.
+    rollouts = 2 * budget.ppo_rollouts
+    alone = _ppo_processes(1, rollouts)
+    pair = _ppo_processes(2, rollouts)
+    if alone is None or pair is None:
+        return None
+    return {"alone_fps": alone[0], "pair_fps": pair, "pair_vs_alone": sum(pair) / alone[0]}
 
 
 def _version(package: str) -> str | None:
@@ -373,43 +502,81 @@ def _machine() -> dict[str, Any]:
     }
 
 
+def _amplitude_key(amplitude: float) -> str:
+    return f"{amplitude:g}"
+
+
 def run_bench(budget: Budget, quick: bool = False) -> dict[str, Any]:
     """All figures (the ``--json`` keys, see ``KEYS``)."""
     start = time.perf_counter()
     machine = _machine()  # load before the bench adds its own
-    _progress("single environment and Pendulum-v1")
     env = gym.make(ENV_ID)
     pendulum_env = gym.make("Pendulum-v1")
+    single_random: dict[str, float] = {}
+    pendulum_random: dict[str, float] = {}
     try:
+        _progress("single environment and Pendulum-v1")
         single, pendulum = _paired_rates(env, pendulum_env, budget)
+        for amplitude in AMPLITUDES:
+            _progress(f"single environment and Pendulum-v1, random actions of {amplitude:g}")
+            key = _amplitude_key(amplitude)
+            single_random[key], pendulum_random[key] = _paired_rates(
+                env, pendulum_env, budget, amplitude
+            )
     finally:
         env.close()
         pendulum_env.close()
+    pendulum_best = max(pendulum, *pendulum_random.values())
     vector: dict[str, float] = {}
+    vector_random: dict[str, dict[str, float]] = {}
+    episodes: dict[str, dict[str, float]] = {"0": {}}
     for n in VECTOR_SIZES:
         _progress(f"vector environment, num_envs={n}")
-        vector[str(n)] = _vector_rate(n, budget)
+        vector[str(n)], episodes["0"][str(n)] = _vector_rate(n, budget)
+    for amplitude in AMPLITUDES:
+        key = _amplitude_key(amplitude)
+        vector_random[key], episodes[key] = {}, {}
+        for n in RANDOM_VECTOR_SIZES:
+            _progress(f"vector environment, num_envs={n}, random actions of {amplitude:g}")
+            vector_random[key][str(n)], episodes[key][str(n)] = _vector_rate(n, budget, amplitude)
+    ratios = {"0": {n: rate / pendulum_best for n, rate in vector.items()}}
+    for key, rates in vector_random.items():
+        ratios[key] = {n: rate / pendulum_best for n, rate in rates.items()}
     _progress("passive crossing")
     realtime = _realtime_factor(budget)
     _progress("reset")
     reset = _reset_seconds(budget)
+    vector_reset = _vector_reset_seconds(budget)
     _progress("bridge modes")
     modes = _mode_scaling(budget)
     _progress("memory")
     memory = _memory_mb()
     _progress("PPO")
     ppo_fps, ppo_env = _ppo(budget)
+    if budget.side_by_side:
+        _progress("PPO, two processes side by side")
+    side_by_side = _ppo_side_by_side(budget)
     return {
         "single_steps_per_s": single,
         "pendulum_steps_per_s": pendulum,
         "single_vs_pendulum": single / pendulum,
+        "single_random_steps_per_s": single_random,
+        "single_random_pendulum_steps_per_s": pendulum_random,
+        "single_random_vs_pendulum": {
+            key: rate / pendulum_random[key] for key, rate in single_random.items()
+        },
         "vector_steps_per_s": vector,
+        "vector_random_steps_per_s": vector_random,
+        "vector_vs_pendulum": ratios,
+        "vector_episodes_per_1k": episodes,
         "realtime_factor": realtime,
         "reset_s": reset,
+        "vector_reset_s": vector_reset,
         "mode_scaling": modes,
         "memory_mb": memory,
         "ppo_fps": ppo_fps,
         "ppo_env_fraction": ppo_env,
+        "ppo_side_by_side": side_by_side,
         "machine": machine,
         "quick": quick,
         "wall_s": time.perf_counter() - start,
@@ -420,7 +587,7 @@ def format_table(data: dict[str, Any]) -> str:
     """The figures as a readable table."""
 
     def row(label: str, value: str) -> str:
-        return f"  {label:<38s} {value}"
+        return f"  {label:<46s} {value}"
 
     m = data["machine"]
     lines = [
@@ -431,11 +598,34 @@ def format_table(data: dict[str, Any]) -> str:
         row("Pendulum-v1", f"{data['pendulum_steps_per_s']:,.0f} steps/s"),
         row("single env / Pendulum-v1", f"{data['single_vs_pendulum']:.4f}"),
     ]
-    for n, rate in data["vector_steps_per_s"].items():
-        lines.append(row(f"vector env, num_envs={n}", f"{rate:,.0f} env steps/s"))
+    for key, rate in data["single_random_steps_per_s"].items():
+        pend = data["single_random_pendulum_steps_per_s"][key]
+        ratio = data["single_random_vs_pendulum"][key]
+        lines.append(
+            row(
+                f"single env, random actions {key}",
+                f"{rate:,.0f} steps/s (Pendulum-v1 {pend:,.0f}: {ratio:.3f} x)",
+            )
+        )
+    ratios, episodes = data["vector_vs_pendulum"], data["vector_episodes_per_1k"]
+    series = [("0", data["vector_steps_per_s"]), *data["vector_random_steps_per_s"].items()]
+    for key, rates in series:
+        label = "zero actions" if key == "0" else f"random actions {key}"
+        for n, rate in rates.items():
+            lines.append(
+                row(
+                    f"vector env, num_envs={n}, {label}",
+                    f"{rate:,.0f} env steps/s ({ratios[key][n]:.2f} x Pendulum-v1, "
+                    f"{episodes[key][n]:.2f} episodes per 1k steps)",
+                )
+            )
     lines += [
         row("passive crossing (simulate)", f"{data['realtime_factor']:.1f} x realtime"),
-        row("reset", f"{data['reset_s'] * 1e3:.1f} ms"),
+        row("reset, single env", f"{data['reset_s'] * 1e3:.2f} ms"),
+        row(
+            f"reset, vector of {RESET_VECTOR_SIZE}, per member",
+            f"{data['vector_reset_s'] * 1e3:.2f} ms",
+        ),
     ]
     for n, cost in data["mode_scaling"].items():
         lines.append(
@@ -455,15 +645,26 @@ def format_table(data: dict[str, Any]) -> str:
         ),
     ]
     if data["ppo_fps"] is None:
-        lines.append(row("PPO training", "skipped (stable-baselines3 or agents not importable)"))
+        lines.append(row("PPO training", "skipped (stable-baselines3 not installed)"))
     else:
         lines += [
             row("PPO training", f"{data['ppo_fps']:,.0f} steps/s"),
             row(
                 "PPO time in the environment",
-                f"{100 * data['ppo_env_fraction']:.1f} % (target < 20 %)",
+                f"{100 * data['ppo_env_fraction']:.1f} %",
             ),
         ]
+    pair = data["ppo_side_by_side"]
+    if pair is None:
+        lines.append(row("PPO, two side by side", "skipped (--quick or no stable-baselines3)"))
+    else:
+        lines.append(
+            row(
+                "PPO, two side by side",
+                f"{pair['pair_fps'][0]:,.0f} + {pair['pair_fps'][1]:,.0f} steps/s against "
+                f"{pair['alone_fps']:,.0f} alone ({pair['pair_vs_alone']:.2f} x)",
+            )
+        )
     lines.append(row("bench wall time", f"{data['wall_s']:.0f} s"))
     return "\n".join(lines)
 

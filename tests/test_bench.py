@@ -56,6 +56,33 @@ def test_quick_json_keys_and_figures(quick_run: tuple[int, str]) -> None:
         assert _positive(data[key]), key
     assert set(data["vector_steps_per_s"]) == {"1", "16", "64", "256"}
     assert all(_positive(v) for v in data["vector_steps_per_s"].values())
+    amplitudes = {"0.3", "1"}
+    for key in ("single_random_steps_per_s", "single_random_pendulum_steps_per_s"):
+        assert set(data[key]) == amplitudes and all(_positive(v) for v in data[key].values())
+    ratios = data["single_random_vs_pendulum"]
+    for a in amplitudes:
+        rate, pendulum = (
+            data["single_random_steps_per_s"][a],
+            data["single_random_pendulum_steps_per_s"][a],
+        )
+        assert ratios[a] == pytest.approx(rate / pendulum)
+    assert set(data["vector_random_steps_per_s"]) == amplitudes
+    for rates in data["vector_random_steps_per_s"].values():
+        assert set(rates) == {"16", "64", "256"} and all(_positive(v) for v in rates.values())
+    assert (
+        set(data["vector_vs_pendulum"]) == set(data["vector_episodes_per_1k"]) == {"0", *amplitudes}
+    )
+    best_pendulum = max(
+        data["pendulum_steps_per_s"], *data["single_random_pendulum_steps_per_s"].values()
+    )
+    for a, rates in [("0", data["vector_steps_per_s"]), *data["vector_random_steps_per_s"].items()]:
+        assert data["vector_vs_pendulum"][a] == pytest.approx(
+            {n: r / best_pendulum for n, r in rates.items()}
+        )
+        episodes = data["vector_episodes_per_1k"][a]
+        assert set(episodes) == set(rates) and all(v >= 0.0 for v in episodes.values())
+    assert _positive(data["vector_reset_s"])
+    assert data["ppo_side_by_side"] is None  # not with --quick
     assert set(data["mode_scaling"]) == {"6", "12", "24", "48"}
     for entry in data["mode_scaling"].values():
         assert _positive(entry["us_per_step"]) and _positive(entry["ratio"])
@@ -76,6 +103,8 @@ def test_table_shows_every_figure(quick_run: tuple[int, str]) -> None:
     data = json.loads(quick_run[1])
     table = bench.format_table(data)
     assert "Pendulum-v1" in table and "num_envs=256" in table and "48 bridge modes" in table
+    assert "num_envs=256, random actions 1 " in table and "single env, random actions 0.3" in table
+    assert "reset, vector of 64, per member" in table
     assert "PPO" in table
     data.update(ppo_fps=None, ppo_env_fraction=None)
     assert "skipped" in bench.format_table(data)
@@ -85,6 +114,32 @@ def test_ppo_is_skipped_without_sb3(monkeypatch: pytest.MonkeyPatch) -> None:
     # A None entry in sys.modules makes the import fail as if the package were absent.
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)
     assert bench._ppo(bench.Budget.quick()) == (None, None)
+    monkeypatch.setattr(bench.importlib.util, "find_spec", lambda name: None)
+    assert bench._ppo_side_by_side(bench.Budget.full()) is None
+
+
+def test_side_by_side_table_row(quick_run: tuple[int, str]) -> None:
+    data = json.loads(quick_run[1])
+    data["ppo_side_by_side"] = {
+        "alone_fps": 1000.0,
+        "pair_fps": [900.0, 800.0],
+        "pair_vs_alone": 1.7,
+    }
+    assert "900 + 800 steps/s against 1,000 alone (1.70 x)" in bench.format_table(data)
+
+
+def test_random_actions_span_the_amplitude() -> None:
+    import gymnasium as gym
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    box = gym.spaces.Box(-2.0, 2.0, (3,), dtype=np.float32)
+    actions = bench._actions(box, 0.3, 2000, rng)
+    assert actions.shape == (2000, 3) and actions.dtype == np.float32
+    # Uniform on [-0.6, 0.6]: reaches near both ends, never beyond, a fresh draw each step.
+    assert 0.59 < actions.max() <= 0.6 and -0.6 <= actions.min() < -0.59
+    assert np.unique(actions[:, 0]).size == 2000
+    assert not bench._actions(box, 0.0, 5, rng).any()
 
 
 def test_subcommand_wiring() -> None:

@@ -27,8 +27,9 @@ Method:
 - ``realtime_factor``: simulated time over the wall time of one whole ``simulate()`` call, field
   generation and static solve included (best of ``crossings`` runs).
 - ``reset_s``: mean ``env.reset()`` time of the single environment over ``resets`` new seeds
-  (best of ``repeats`` means): one member reset, wind field, roughness and static solve
-  included. ``vector_reset_s``: ``reset(seed=...)`` of a 64-member vector environment over 64.
+  (best of ``reset_blocks`` means): one member reset, wind field, roughness and static solve
+  included. ``vector_reset_s``: ``reset(seed=...)`` of a 64-member vector environment over 64
+  (best of ``reset_blocks``).
 - ``memory_mb``: tracemalloc peak (numpy buffers included; 1 MB = 10^6 bytes) while making,
   resetting and stepping 5 times an environment, minus what was allocated before, per member:
   the single environment, and a native vector environment of 64 members divided by 64. Caches
@@ -134,6 +135,8 @@ class Budget:
         min_vector_steps, max_vector_steps: see ``vector_env_steps``.
         vector_warmup_steps: untimed vector steps before the first block (module docstring).
         resets: resets averaged per block of ``reset_s``.
+        reset_blocks: timed blocks of ``reset_s`` (short blocks, many of them: the best is then
+            one that no other process interrupted).
         crossings: passive crossings timed (best kept).
         ppo_rollouts: PPO rollouts timed after the warm-up rollout.
         side_by_side: whether to time two PPO processes at once against one alone.
@@ -148,6 +151,7 @@ class Budget:
     max_vector_steps: int
     vector_warmup_steps: int
     resets: int
+    reset_blocks: int
     crossings: int
     ppo_rollouts: int
     side_by_side: bool
@@ -163,7 +167,8 @@ class Budget:
             min_vector_steps=40,
             max_vector_steps=4000,
             vector_warmup_steps=1500,
-            resets=10,
+            resets=2,
+            reset_blocks=25,
             crossings=3,
             ppo_rollouts=2,
             side_by_side=True,
@@ -180,7 +185,8 @@ class Budget:
             min_vector_steps=10,
             max_vector_steps=400,
             vector_warmup_steps=20,
-            resets=3,
+            resets=2,
+            reset_blocks=5,
             crossings=1,
             ppo_rollouts=1,
             side_by_side=False,
@@ -310,14 +316,14 @@ def _reset_seconds(budget: Budget) -> float:
     env = gym.make(ENV_ID)
     try:
         env.reset(seed=0)
-        seeds = iter(range(1, 1 + budget.repeats * budget.resets))
+        seeds = iter(range(1, 1 + budget.reset_blocks * budget.resets))
 
         def block() -> int:
             for _ in range(budget.resets):
                 env.reset(seed=next(seeds))
             return budget.resets
 
-        return 1.0 / _best_rate(block, budget.repeats)
+        return 1.0 / _best_rate(block, budget.reset_blocks)
     finally:
         env.close()
 
@@ -327,13 +333,13 @@ def _vector_reset_seconds(budget: Budget) -> float:
     env = gym.make_vec(ENV_ID, num_envs=RESET_VECTOR_SIZE)
     try:
         env.reset(seed=0)
-        seeds = iter(range(1, 1 + budget.repeats))
+        seeds = iter(range(1, 1 + budget.reset_blocks))
 
         def block() -> int:
             env.reset(seed=RESET_VECTOR_SIZE * next(seeds))
             return RESET_VECTOR_SIZE
 
-        return 1.0 / _best_rate(block, budget.repeats)
+        return 1.0 / _best_rate(block, budget.reset_blocks)
     finally:
         env.close()
 

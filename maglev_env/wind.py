@@ -14,9 +14,9 @@ Kwon et al. (2008).
 
 The samples are generated with the spectral representation of the cross-spectral matrix
 (Shinozuka and Jan 1972, "Digital simulation of random processes and its applications",
-J. Sound Vib. 25(1), 111-128; the notation of Deodatis 1996, "Simulation of ergodic multivariate
-stochastic processes", J. Eng. Mech. 122(8), 778-787, Eq. 27 with one frequency grid for all
-sources). With one-sided spectra G in (m/s)^2/Hz, H H^T = G(n), n_l = l dn and phases phi_ml
+J. Sound Vib. 25(1), 111-128, in the notation of Deodatis 1996, "Simulation of ergodic
+multivariate stochastic processes", J. Eng. Mech. 122(8), 778-787, with one frequency grid for
+all sources). With one-sided spectra G in (m/s)^2/Hz, H H^T = G(n), n_l = l dn and phases phi_ml
 independent and uniform on [0, 2 pi):
 
     f_j(t) = sum_{m=1}^{j} sum_{l=1}^{N} |H_jm(n_l)| sqrt(2 dn) cos(2 pi n_l t + phi_ml),
@@ -24,8 +24,8 @@ independent and uniform on [0, 2 pi):
 evaluated with one real FFT per node. The ensemble cross-spectral matrix of the samples is the
 target S_ij exactly (sum_m H_im H_jm = S_ij). Deodatis' double-indexed frequencies (one grid per
 source, offset by dn / N_nodes) would also make each long sample's cross-spectra equal the
-targets, at the price of an FFT N_nodes times longer per node (some 40 times the cost on the
-default route); with a single grid the sample cross-spectra scatter about the targets from seed
+targets, at the price of an FFT N_nodes times longer per node (38 times on the default
+route); with a single grid the sample cross-spectra scatter about the targets from seed
 to seed, as those of a Gaussian process do, and the statistics over seeds are the same.
 
 The Davenport coherence of nodes on a line is an exponential (Markov) correlation, so its
@@ -43,8 +43,12 @@ of source j), so the Fourier coefficients of all nodes cost O(N_nodes N) operati
 
 Single precision. The phases' sines and cosines, the recursion and the FFT run in float32 (the
 samples are returned in float64): a relative error of about 1e-7 of the turbulence, far below
-anything the statistics or the loads resolve, for a fifth of the double-precision cost (numpy's
-float32 trigonometric functions are vectorised, its float64 ones are not on every platform).
+anything the statistics or the loads resolve, at a fraction of the double-precision cost (numpy's
+float32 sin and cos are vectorised, 25 times faster here than its float64 ones; the FFT is 1.6
+times faster).
+
+:func:`wind_spectrum` stops before the FFT: a linear combination of the nodes' samples (the
+bridge's modal loads) is then transformed directly, one FFT per combination.
 """
 
 from __future__ import annotations

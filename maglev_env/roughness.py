@@ -454,7 +454,8 @@ def _synthesis_factors(
     params: RoughnessParams, n_fft: int
 ) -> tuple[IntArray, FloatArray, NDArray[np.complex128]]:
     """Wave numbers k, amplitudes and derivative factors i W_k of an FFT of length n_fft: the
-    seed-independent part of the synthesis, cached where the PSD is hashable."""
+    seed-independent part of the synthesis, cached where the PSD is hashable (by the params,
+    so a PSD object changed in place after a first use would not be seen)."""
     try:
         return _cached_factors(params, n_fft)
     except TypeError:  # an unhashable PSD callable

@@ -150,7 +150,8 @@ class SB3Controller:
             ``vecnormalize.pkl``, which is read from the ``.npz`` beside it when there is one
             (see :func:`load_normaliser`). Only the observation statistics are used (clip and
             epsilon as saved).
-        algo: "ppo", "sac" or "td3"; None infers it from the file.
+        algo: "ppo", "sac", "td3", "tqc" (sb3-contrib) or "sbx_sac" (sbx-rl); None infers
+            it from the file.
         deterministic: use the mean action.
 
     The model zip itself holds cloudpickled objects: load only models you trust.
@@ -164,17 +165,14 @@ class SB3Controller:
         deterministic: bool = True,
         name: str = "sb3",
     ) -> None:
-        from stable_baselines3 import PPO, SAC, TD3
-
-        classes: dict[str, Any] = {"ppo": PPO, "sac": SAC, "td3": TD3}
         model_path = Path(model_path)
         if not model_path.is_file():
             raise FileNotFoundError(f"model file {model_path} does not exist")
         if algo is None:
             algo = _infer_algo(model_path)
-        if algo not in classes:
-            raise ValueError(f"algo must be one of {sorted(classes)}, got {algo!r}")
-        self.model = classes[algo].load(model_path, device="cpu")
+        if algo not in MODEL_CLASSES:
+            raise ValueError(f"algo must be one of {sorted(MODEL_CLASSES)}, got {algo!r}")
+        self.model = _model_class(algo).load(model_path, device="cpu")
         self.deterministic = deterministic
         self.name = name
         self.obs_mean: np.ndarray | None = None
@@ -210,14 +208,41 @@ class SB3Controller:
         return None
 
 
+# algo -> (module, class); the policy module a saved model names, to tell its algorithm.
+MODEL_CLASSES = {
+    "ppo": ("stable_baselines3", "PPO"),
+    "sac": ("stable_baselines3", "SAC"),
+    "td3": ("stable_baselines3", "TD3"),
+    "tqc": ("sb3_contrib", "TQC"),
+    "sbx_sac": ("sbx", "SAC"),
+}
+_POLICY_MODULES = {
+    "sac": "stable_baselines3.sac.policies",
+    "td3": "stable_baselines3.td3.policies",
+    "tqc": "sb3_contrib.tqc.policies",
+    "sbx_sac": "sbx.sac.policies",
+}
+
+
+def _model_class(algo: str) -> Any:
+    import importlib
+
+    module, name = MODEL_CLASSES[algo]
+    try:
+        return getattr(importlib.import_module(module), name)
+    except ImportError as exc:
+        raise ValueError(f"a {algo} model needs {module} installed: {exc}") from None
+
+
 def _infer_algo(path: Path) -> str:
     import zipfile
 
     with zipfile.ZipFile(path) as zf:
         data = zf.read("data").decode("utf-8", "replace")
-    # The saved policy class tells: SAC and TD3 have their own, PPO the common actor-critic.
-    for algo in ("sac", "td3"):
-        if f"stable_baselines3.{algo}.policies" in data:
+    # The saved policy class tells: the off-policy algorithms have their own, PPO the common
+    # actor-critic.
+    for algo, module in _POLICY_MODULES.items():
+        if module in data:
             return algo
     if "ActorCriticPolicy" in data or "stable_baselines3.ppo" in data:
         return "ppo"

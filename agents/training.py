@@ -4,7 +4,9 @@ A run folder holds everything needed to reuse and to reproduce the run:
 
 - ``config.yml``: the resolved configuration (command line, algorithm, environment id and
   arguments, hyperparameters, seed, thread counts, package versions);
-- ``tb/``: tensorboard logs; ``monitor.csv``: every training episode (VecMonitor);
+- ``tb/``: tensorboard logs; ``monitor.csv``: every training episode in SB3's Monitor format
+  (VecMonitor's file: ``stable_baselines3.common.monitor.load_results(RUN)`` reads it, so do
+  SB3's and the zoo's plotting tools);
 - ``checkpoints/``: periodic model checkpoints;
 - ``best_model.zip``: the best model by periodic evaluation on held-out seeds (the same
   crossings at every evaluation), and
@@ -24,7 +26,9 @@ statistics and the step count carry over from one stage to the next; evaluation 
 throughout.
 
 Every argument is checked before anything is written. Every file is written atomically (a
-temporary file renamed over the old one), so an interrupted run never leaves a truncated one. A
+temporary file renamed over the old one), so an interrupted run never leaves a truncated one;
+``monitor.csv`` alone is appended to, a flushed line as each episode ends (SB3's writer), so a
+run that is killed keeps its finished episodes. A
 new run folder is written in place; an existing one replaced with ``overwrite`` is only
 replaced at the end: the new run is written to a hidden folder beside it and swapped in, so a
 run that fails leaves the previous one intact. SIGINT (Ctrl-C) and SIGTERM stop the training
@@ -76,7 +80,9 @@ from .controllers import NORMALISER_FILE, ObsNormaliser
 from .residual import check_residual
 from .sb3_vec_env import MaglevSB3VecEnv
 
-ALGOS = ("ppo", "sac", "td3")
+# sbx_sac: SAC of sbx-rl (Stable-Baselines3 on JAX); tqc: TQC of sb3-contrib (the algos extra).
+ALGOS = ("ppo", "sac", "td3", "tqc", "sbx_sac")
+_EXTRA_ALGOS = {"tqc": ("sb3_contrib", "TQC"), "sbx_sac": ("sbx", "SAC")}
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 REPO_ROOT = HYPERPARAMS_DIR.parents[1]
 EVAL_SEED_OFFSET = 10_000
@@ -146,6 +152,16 @@ class TrainingInterrupted(Exception):
 
 
 def _algo_class(algo: str) -> Any:
+    if algo in _EXTRA_ALGOS:
+        import importlib
+
+        module, name = _EXTRA_ALGOS[algo]
+        try:
+            return getattr(importlib.import_module(module), name)
+        except ImportError as exc:
+            raise ValueError(
+                f"algo {algo} needs {module} ({exc}): pip install -e '.[train,algos]'"
+            ) from None
     from stable_baselines3 import PPO, SAC, TD3
 
     return {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
@@ -364,7 +380,10 @@ def _check_action_noise(value: Any, algo: str, source: str) -> dict[str, Any] | 
     if value is None or value is False:
         return None
     if algo == "ppo":
-        raise ValueError(f"{source}: action_noise applies to sac and td3, not ppo")
+        raise ValueError(
+            f"{source}: action_noise applies to the off-policy algorithms "
+            f"{[a for a in ALGOS if a != 'ppo']}, not ppo"
+        )
     if not isinstance(value, dict) or set(value) - {"type", "sigma"}:
         raise ValueError(
             f"{source}: action_noise must be a mapping {{type: normal, sigma: S}}, got {value!r}"
@@ -502,7 +521,7 @@ def resolve(args: TrainArgs) -> dict[str, Any]:
         "set": _plain(args.overrides),
         "threads": args.threads,
         "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
-        "versions": _versions(),
+        "versions": _versions(args.algo),
     }
 
 
@@ -544,14 +563,16 @@ def _shown(path: Path) -> str:
         return str(path)
 
 
-def _versions() -> dict[str, str]:
+def _versions(algo: str = "ppo") -> dict[str, str]:
+    import importlib
+
     import gymnasium
     import stable_baselines3
     import torch
 
     import maglev_env
 
-    return {
+    versions = {
         "python": platform.python_version(),
         "maglev_env": str(maglev_env.__version__),
         "stable_baselines3": str(stable_baselines3.__version__),
@@ -559,6 +580,10 @@ def _versions() -> dict[str, str]:
         "gymnasium": str(gymnasium.__version__),
         "numpy": str(np.__version__),
     }
+    extra = {"tqc": ["sb3_contrib"], "sbx_sac": ["sbx", "jax", "flax", "optax"]}
+    for name in extra.get(algo, []):
+        versions[name] = str(getattr(importlib.import_module(name), "__version__", "unknown"))
+    return versions
 
 
 def set_threads(n: int) -> dict[str, int | None]:
@@ -588,6 +613,24 @@ def set_threads(n: int) -> dict[str, int | None]:
     numba.set_num_threads(min(n, pool))
     counts["numba"] = int(numba.get_num_threads())
     return counts
+
+
+_JAX_ALGOS = ("sbx_sac",)
+
+
+def set_xla_threads(n: int) -> int | None:
+    """One thread (``n`` = 1) for XLA, the compiler under JAX: it reads ``XLA_FLAGS`` when
+    its first computation starts, so this holds only before that. Flags that already set the
+    count are kept (None: the count is theirs)."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "intra_op_parallelism_threads" in flags or "xla_cpu_multi_thread_eigen" in flags:
+        return None
+    one = n == 1
+    os.environ["XLA_FLAGS"] = (
+        f"{flags} --xla_cpu_multi_thread_eigen={str(not one).lower()} "
+        f"intra_op_parallelism_threads={n}"
+    ).strip()
+    return n
 
 
 def default_out(algo: str, env_id: str, seed: int) -> Path:
@@ -778,6 +821,8 @@ def train(args: TrainArgs) -> Path:
     out = Path(args.out) if args.out is not None else default_out(args.algo, args.env_id, args.seed)
     check_out(out, args.overwrite)
     cfg["thread_counts"] = set_threads(args.threads)
+    if args.algo in _JAX_ALGOS:
+        cfg["thread_counts"]["xla"] = set_xla_threads(args.threads)
 
     with _Signals() as signals:
         residual = {"base": cfg["base"], "residual_scale": cfg["residual_scale"]}
@@ -860,7 +905,8 @@ def _run(
             write_marker(folder, RUN_KIND, tool="train.py")
         atomic_write_text(folder / "config.yml", yaml.safe_dump(_plain(cfg), sort_keys=False))
         model.tensorboard_log = str(folder / "tb")
-        episodes = _EpisodeLog()
+        monitor = _MonitorFile(folder / "monitor.csv", cfg["env_id"])
+        monitor.attach(venv)
         n_envs = cfg["n_envs"]
         callbacks = CallbackList(
             [
@@ -880,7 +926,6 @@ def _run(
                 _Checkpoint(
                     max(cfg["checkpoint_freq"] // n_envs, 1), folder / "checkpoints", cfg["algo"]
                 ),
-                episodes.callback(),
             ]
         )
         signals.defer()  # from here a signal stops training and the model is saved
@@ -889,8 +934,9 @@ def _run(
         # TrainingInterrupted comes from inside an evaluation: the model is as after its last
         # update.
         with contextlib.suppress(TrainingInterrupted):
-            _learn_stages(cfg, args, model, venv, callbacks, signals)
+            _learn_stages(cfg, args, model, venv, callbacks, signals, monitor)
         wall = time.perf_counter() - start
+        monitor.detach(venv)
         final = "final_model" if signals.received is None else "interrupted_model"
         if signals.received is not None:
             name = signal.Signals(signals.received).name
@@ -902,7 +948,6 @@ def _run(
         save_model(model, folder / f"{final}.zip")
         if cfg["normalize"]:
             save_normaliser(venv, folder)
-        episodes.write(folder / "monitor.csv")
         summary = {
             "wall_time_s": wall,
             "timesteps": int(model.num_timesteps),
@@ -937,9 +982,10 @@ def _learn_stages(
     venv: Any,
     callbacks: Any,
     signals: _Signals,
+    monitor: _MonitorFile | None = None,
 ) -> None:
     """Learn through the curriculum stages, then on ``venv``, whose normaliser ends with the
-    statistics of the last stage learnt.
+    statistics of the last stage learnt; every stage's episodes go to ``monitor``.
 
     Each stage's vehicles are new (seeded as the run's), its normaliser continues the
     statistics of the one before, and the step count runs on (``reset_num_timesteps=False``).
@@ -951,6 +997,8 @@ def _learn_stages(
             last = stage["env_kwargs"] is None
             if i > 0 or not last:
                 new = venv if last else _stage_env(cfg, stage["env_kwargs"])
+                if monitor is not None and not last:
+                    monitor.attach(new)
                 if cfg["normalize"]:
                     new.obs_rms, new.ret_rms = current.obs_rms.copy(), current.ret_rms.copy()
                 if current is not venv:
@@ -984,30 +1032,47 @@ def _stage_env(cfg: dict[str, Any], env_kwargs: dict[str, Any]) -> Any:
     )
 
 
-class _EpisodeLog:
-    """Training episode returns and lengths against the step count (for the learning curve)."""
+class _MonitorFile:
+    """The run's ``monitor.csv``, written by SB3's VecMonitor (its ResultsWriter and format).
 
-    def __init__(self) -> None:
-        self.rows: list[tuple[int, float, int]] = []
+    VecMonitor opens its file when it is made, but the training environments are made before
+    the run folder exists (the model built on them is one of the checks that come before
+    anything is written): the file is given to the VecMonitor once the folder is there. Each
+    curriculum stage's VecMonitor appends to it, with the times counted from the first's start.
+    """
 
-    def callback(self):
-        from stable_baselines3.common.callbacks import BaseCallback
+    def __init__(self, path: Path, env_id: str) -> None:
+        self.path, self.env_id = path, env_id
+        self.t_start: float | None = None
 
-        log = self
+    def attach(self, venv: Any) -> None:
+        from stable_baselines3.common.monitor import ResultsWriter
 
-        class _Cb(BaseCallback):
-            def _on_step(self) -> bool:
-                for info in self.locals.get("infos", []):
-                    ep = info.get("episode")
-                    if ep is not None:
-                        log.rows.append((self.num_timesteps, float(ep["r"]), int(ep["l"])))
-                return True
+        monitor = _vec_monitor(venv)
+        if self.t_start is None:
+            self.t_start = monitor.t_start
+            header = {"t_start": self.t_start, "env_id": self.env_id}
+            ResultsWriter(str(self.path), header=header).close()
+        monitor.t_start = self.t_start
+        # Every writer appends (O_APPEND): the rows of one stage never overwrite another's.
+        monitor.results_writer = ResultsWriter(str(self.path), override_existing=False)
 
-        return _Cb()
+    def detach(self, venv: Any) -> None:
+        """Close the file (before the folder may be renamed into place)."""
+        monitor = _vec_monitor(venv)
+        if monitor.results_writer is not None:
+            monitor.results_writer.close()
+            monitor.results_writer = None
 
-    def write(self, path: Path) -> None:
-        lines = ["timesteps,return,length"] + [f"{s},{r},{n}" for s, r, n in self.rows]
-        atomic_write_text(path, "\n".join(lines) + "\n")
+
+def _vec_monitor(venv: Any) -> Any:
+    from stable_baselines3.common.vec_env import VecEnvWrapper, VecMonitor
+
+    while not isinstance(venv, VecMonitor):
+        if not isinstance(venv, VecEnvWrapper):
+            raise TypeError(f"no VecMonitor in {venv!r}")
+        venv = venv.venv
+    return venv
 
 
 def learning_curve(out: Path) -> Path | None:
@@ -1019,13 +1084,19 @@ def learning_curve(out: Path) -> Path | None:
         import matplotlib.pyplot as plt
     except ImportError:
         return None
+    from stable_baselines3.common.monitor import LoadMonitorResultsError, load_results
+    from stable_baselines3.common.results_plotter import X_TIMESTEPS, ts2xy
+
     fig, ax = plt.subplots(figsize=(7, 4))
-    monitor = out / "monitor.csv"
-    # A run stopped before its first episode ended has the header only.
-    if monitor.is_file() and len(monitor.read_text().splitlines()) > 1:
-        data = np.loadtxt(monitor, delimiter=",", skiprows=1, ndmin=2)
-        if data.size:
-            ax.plot(data[:, 0], data[:, 1], ".", ms=3, alpha=0.5, label="training episodes")
+    try:
+        episodes = load_results(str(out))
+    except LoadMonitorResultsError:
+        episodes = None
+    # A run stopped before its first episode ended has none.
+    if episodes is not None and len(episodes):
+        # Against the steps of the finished episodes, as SB3's and the zoo's plots do.
+        steps, returns = ts2xy(episodes, X_TIMESTEPS)
+        ax.plot(steps, returns, ".", ms=3, alpha=0.5, label="training episodes")
     evals = out / "evaluations.npz"
     if evals.is_file():
         ev = np.load(evals)

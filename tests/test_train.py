@@ -55,8 +55,11 @@ def _main(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str]:
     return code, capsys.readouterr().err
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
+@pytest.mark.parametrize("algo", ["ppo", "sac", "td3", "tqc", "sbx_sac"])
 def test_train_writes_the_run_folder(tmp_path: Path, algo: str) -> None:
+    extra = {"tqc": "sb3_contrib", "sbx_sac": "sbx"}
+    if algo in extra:  # the algos extra
+        pytest.importorskip(extra[algo])
     out = tmp_path / algo
     # 2 threads where they cost nothing: 300 steps of TD3 do no gradient step.
     threads = 2 if algo == "td3" else 1
@@ -91,6 +94,26 @@ def test_train_writes_the_run_folder(tmp_path: Path, algo: str) -> None:
         assert cfg["thread_counts"]["numba"] is None
     else:
         assert cfg["thread_counts"]["numba"] == min(threads, numba.config.NUMBA_NUM_THREADS)
+    if algo == "sbx_sac":
+        assert cfg["thread_counts"]["xla"] == threads and "jax" in cfg["versions"]
+    # The benchmark and the controllers load the model, its algorithm told by the file (in a
+    # child process: JAX started here would make every later fork of the tests unsafe).
+    code = (
+        "import sys; from agents.controllers import SB3Controller; "
+        "c = SB3Controller(sys.argv[1] + '/final_model.zip', sys.argv[1] + '/vecnormalize.npz'); "
+        "print(type(c.model).__module__.split('.')[0], type(c.model).__name__)"
+    )
+    child = subprocess.run(
+        [sys.executable, "-c", code, str(out)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=240,
+        check=False,
+    )
+    assert child.returncode == 0, child.stderr[-2000:]
+    expected = {"tqc": "sb3_contrib TQC", "sbx_sac": "sbx SAC"}
+    assert child.stdout.split("\n")[-2] == expected.get(algo, f"stable_baselines3 {algo.upper()}")
 
 
 def test_saved_model_reloads_and_acts_the_same(tmp_path: Path) -> None:
@@ -506,7 +529,7 @@ def test_set_applies_over_the_file_entry_and_is_recorded(tmp_path: Path) -> None
         (["policy_kwargs.net_arch.pi.x=1"], "policy_kwargs.net_arch.pi is [128, 128]"),
         (["n_eval_episodes=two"], "n_eval_episodes must be an integer >= 1"),
         (["env_kwargs.wind_speed=99"], "wind_speed"),
-        (["noise_std=0.1"], "action_noise applies to sac and td3"),
+        (["noise_std=0.1"], "action_noise applies to the off-policy algorithms"),
         (["batch_size=1"], "with --set: the PPO hyperparameters are not accepted"),
     ],
 )
@@ -568,7 +591,46 @@ def test_the_committed_files_resolve_for_every_environment() -> None:
     from agents.training import ALGOS, ENV_IDS, TrainArgs, resolve
 
     for algo in ALGOS:
-        for env_id in ENV_IDS:
-            if (training.HYPERPARAMS_DIR / f"{algo}.yml").is_file():
-                cfg = resolve(TrainArgs(algo=algo, env_id=env_id))
-                assert cfg["total_timesteps"] >= 1 and cfg["eval_freq"] >= 1, (algo, env_id)
+        path = training.HYPERPARAMS_DIR / f"{algo}.yml"
+        entries = [e for e in yaml.safe_load(path.read_text()) if e in ENV_IDS]
+        # Every algorithm has an entry for train.py's default environment.
+        assert "MaglevBridge-v1" in entries, algo
+        if algo == "sbx_sac":
+            continue  # not here: JAX in the test process (see above); its run is tested
+        if algo == "tqc":
+            pytest.importorskip("sb3_contrib")
+        for env_id in entries:
+            cfg = resolve(TrainArgs(algo=algo, env_id=env_id))
+            assert cfg["total_timesteps"] >= 1 and cfg["eval_freq"] >= 1, (algo, env_id)
+
+
+def test_sb3_reads_the_training_episodes(tmp_path: Path) -> None:
+    from stable_baselines3.common.monitor import load_results
+
+    # A narrow gap band ends the crossings within a few steps: many episodes in a short run,
+    # over two curriculum stages and the last one.
+    config = tmp_path / "hp.yml"
+    config.write_text(
+        "MaglevGround-v1:\n"
+        "  n_envs: 2\n  n_timesteps: 192\n  n_steps: 32\n  batch_size: 32\n  n_epochs: 1\n"
+        "  normalize: {norm_obs: true, norm_reward: true}\n"
+        "  env_kwargs: {gap_limit_m: 0.0002, wind_speed: 20.0}\n"
+        "train.py:\n"
+        "  MaglevGround-v1:\n"
+        "    eval_freq: 1000\n"
+        "    stages: [{timesteps: 64, env_kwargs: {wind_speed: 0.0}}]\n"
+    )
+    out = tmp_path / "run"
+    done = _train(out, "--config", str(config), "--env-id", "MaglevGround-v1", "--n-envs", "2")
+    assert done.returncode == 0, done.stderr[-2000:]
+    (header, columns) = (out / "monitor.csv").read_text().splitlines()[:2]
+    assert header.startswith("#{") and '"env_id": "MaglevGround-v1"' in header
+    assert columns == "r,l,t"
+    episodes = load_results(str(out))
+    steps = json.loads((out / "training.json").read_text())["timesteps"]
+    assert len(episodes) >= 4 and 0 < episodes["l"].sum() <= steps
+    assert np.isfinite(episodes["r"]).all() and (episodes["t"] >= 0).all()
+    # One file for the stages and the rest: the episodes run up to the last step.
+    assert len(list(out.glob("*monitor.csv"))) == 1
+    assert episodes["l"].sum() > steps - 2 * episodes["l"].max()
+    assert (out / "learning_curve.png").stat().st_size > 0

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 pytest.importorskip("rl_zoo3")
 
@@ -32,7 +33,10 @@ def test_the_zoo_passes_the_algorithm_only_its_own_arguments(algo: str, tmp_path
     from rl_zoo3.utils import ALGOS
 
     allowed = set(inspect.signature(ALGOS[algo].__init__).parameters)
-    for env_id in ENV_IDS:
+    path = HYPERPARAMS_DIR / f"{algo}.yml"
+    env_ids = [e for e in yaml.safe_load(path.read_text()) if e in ENV_IDS]
+    assert env_ids
+    for env_id in env_ids:
         manager = ExperimentManager(
             argparse.Namespace(),
             algo,

@@ -52,7 +52,8 @@ def _parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="set one hyperparameter over the file's entry, repeatable; dotted keys reach "
         "nested values, values are YAML: --set learning_rate=3e-4 "
-        "--set policy_kwargs.net_arch.pi=[64,64] --set env_kwargs.w_gap=0.1",
+        "--set policy_kwargs.net_arch.pi=[64,64] --set env_kwargs.w_gap=0.1 "
+        "(--env-kwargs, --total-timesteps and --n-envs apply over it)",
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(

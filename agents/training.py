@@ -111,6 +111,9 @@ ZOO_NOISE_KEYS = {"noise_type": "type", "noise_std": "sigma"}
 # only train.py reads: the zoo passes every key of an entry that it does not know to the
 # algorithm, and reads no top-level key but the environment ids.
 TRAIN_ONLY = "train.py"
+# VecNormalize's arguments by kind (the rest are checked by VecNormalize itself).
+_NORMALIZE_FLAGS = ("norm_obs", "norm_reward")
+_NORMALIZE_POSITIVE = ("clip_obs", "clip_reward", "gamma", "epsilon")
 # Arguments of the algorithm classes that train() sets itself.
 _SET_BY_TRAIN = ("self", "env", "seed", "device", "tensorboard_log", "verbose", "_init_setup_model")
 
@@ -373,6 +376,18 @@ def _check_normalize(value: Any, source: str) -> dict[str, Any] | None:
         raise ValueError(
             f"{source}: unknown normalize argument(s) {unknown}; allowed: {sorted(allowed)}"
         )
+    for key, item in value.items():
+        # VecNormalize takes them as they come: a string fails inside the first update.
+        if key in _NORMALIZE_FLAGS and not isinstance(item, bool):
+            raise ValueError(f"{source}: normalize.{key} must be true or false, got {item!r}")
+        if key in _NORMALIZE_POSITIVE and not (
+            isinstance(item, (int, float)) and not isinstance(item, bool) and 0 < item < math.inf
+        ):
+            raise ValueError(
+                f"{source}: normalize.{key} must be a number in (0, inf), got {item!r}"
+            )
+    if "gamma" in value and not 0 < value["gamma"] <= 1:
+        raise ValueError(f"{source}: normalize.gamma must be in (0, 1], got {value['gamma']!r}")
     return dict(value) or None
 
 
@@ -728,7 +743,9 @@ class _Stop(BaseCallback):
         self.signals, self.message = signals, message
 
     def _on_training_start(self) -> None:
-        print(self.message, file=sys.stderr, flush=True)
+        if self.message:  # once: a curriculum's later stages start training again
+            print(self.message, file=sys.stderr, flush=True)
+            self.message = ""
 
     def _on_step(self) -> bool:
         return self.signals.received is None

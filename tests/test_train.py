@@ -189,6 +189,9 @@ def test_overwrite_checks_every_argument_before_touching_the_run(
         ("MaglevBridge-v1: {learning_rat: 0.001}\n", "learning_rat"),
         ("MaglevBridge-v1: {n_eval_episodes: two}\n", "n_eval_episodes"),
         ("MaglevBridge-v1: {normalize: {norm_obs: true, clip: 3}}\n", "clip"),
+        ("MaglevBridge-v1: {normalize: {clip_reward: 1.0e6}}\n", "normalize.clip_reward"),
+        ("MaglevBridge-v1: {normalize: {norm_reward: 1}}\n", "normalize.norm_reward"),
+        ("MaglevBridge-v1: {normalize: {gamma: 1.5}}\n", "normalize.gamma"),
         ("MaglevBridge-v1: {action_noise: {sigma: 0.1}}\n", "action_noise"),
         ("MaglevBridge-v1: {env_kwargs: [1]}\n", "env_kwargs"),
         ("MaglevBridge-v1: {eval_env_kwargs: {speed_kmh: 0}}\n", "speed_kmh"),
@@ -439,6 +442,7 @@ def test_stages_train_on_each_stage_s_environment_in_turn(
         capsys, "--config", str(config), "--env-id", "MaglevGround-v1", "--out", str(out)
     )
     assert code == 0, err
+    assert err.count("Ctrl-C stops and saves") == 1, err  # said once, not per stage
     cfg = yaml.safe_load((out / "config.yml").read_text())
     assert [st["env_kwargs"]["wind_speed"] for st in cfg["stages"]] == [0.0, 5.0]
     # The entry's other arguments hold in the stages (stage arguments are set over them).

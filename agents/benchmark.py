@@ -1166,7 +1166,9 @@ def _markdown(result: BenchmarkResult) -> str:
 
 
 def _csv(rows: Sequence[Mapping[str, Any]]) -> str:
-    keys = list(rows[0]) if rows else ["controller", "scenario"]
+    # Every row's columns, in the order they first come: a controller trained on several
+    # seeds has interval columns the single runs beside it lack (left empty there).
+    keys = list(dict.fromkeys(k for row in rows for k in row)) or ["controller", "scenario"]
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=keys, lineterminator="\n")
     writer.writeheader()

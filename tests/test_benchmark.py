@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import csv
 import importlib.util
+import io
 import json
 import subprocess
 import sys
@@ -12,6 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+import agents.benchmark as bm
 from agents.benchmark import (
     DEFAULT_SEED,
     OUTPUT_FILES,
@@ -362,6 +365,12 @@ def test_seed_groups_give_the_mean_and_a_bootstrap_interval() -> None:
     assert min(awk) <= lo <= group["cabin_vertical_awk"] <= hi <= max(awk)
     red = [m["vertical_awk_reduction_pct"] for m in members]
     assert group["vertical_awk_reduction_pct"] == pytest.approx(np.mean(red))
+    # The CSV holds every row: the group's interval columns, empty for the single runs.
+    table = list(csv.DictReader(io.StringIO(bm._csv(res.rows))))
+    assert [r["controller"] for r in table] == [r["controller"] for r in res.rows]
+    by_name = {r["controller"]: r for r in table}
+    assert by_name["passive"]["cabin_vertical_awk_ci95"] == ""
+    assert str(lo) in by_name["const"]["cabin_vertical_awk_ci95"]
 
 
 def test_seed_interval() -> None:

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .aero import VehicleAerodynamics, aerodynamic_damping_ratios, bridge_modal_wind_forces
+from .arrays import FloatArray, IndexArray
 from .bridge import ModalBridge, paper_bridge
 from .coupled import CoupledState, CoupledSystem
 from .params import check_speed_kmh
@@ -30,7 +31,6 @@ from .wind import WindField, WindSpectrum, node_positions, wind_spectrum
 if TYPE_CHECKING:
     from ._kernel import Packed
 
-FloatArray = np.ndarray
 
 # Mean wind speeds whose bridge wind maps an engine keeps (a few hundred kB each at most).
 _WIND_MAPS_KEPT = 8
@@ -339,7 +339,7 @@ class CrossingEngine:
             return self.x_start + self.speed * self.t
         return self.x_start + self.speed[members] * t
 
-    def inputs(self, members: FloatArray, t: FloatArray) -> dict[str, FloatArray]:
+    def inputs(self, members: IndexArray, t: FloatArray) -> dict[str, FloatArray]:
         """Exogenous inputs for members ``members`` at their own times ``t`` (same shape (k,)).
 
         Returns contact shapes ``phi`` (k, 2nc, n), ``irregularity`` and ``irregularity_rate``
@@ -392,7 +392,7 @@ class CrossingEngine:
         }
 
     def force(
-        self, inp: dict[str, FloatArray], members: FloatArray, control: FloatArray | None = None
+        self, inp: dict[str, FloatArray], members: IndexArray, control: FloatArray | None = None
     ) -> FloatArray:
         """F(t) of Eq. 10 for the rows of ``inp`` (members given for their constants)."""
         sysm = self.system

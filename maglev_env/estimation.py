@@ -36,11 +36,10 @@ import scipy.linalg
 from scipy.signal import cont2discrete
 
 from .aero import VehicleAerodynamics
+from .arrays import FloatArray
 from .roughness import FRAGuidewayPSD
 from .task import TaskConfig, force_limit_n, observation_groups
 from .vehicle import BOGIE0, HEAVE, PITCH, ROLL, SWAY, YAW, utm01_model
-
-FloatArray = np.ndarray
 
 N_DOF = 11
 RAIL_CORNER_HZ = 0.05  # eps / 2 pi: the rail position model's leak

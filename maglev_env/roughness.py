@@ -46,7 +46,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import fft, integrate
 
-FloatArray = NDArray[np.float64]
+from .arrays import FloatArray
+
 IntArray = NDArray[np.intp]
 
 # The FFT period spans at least this many of the longest wavelengths.

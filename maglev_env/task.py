@@ -47,13 +47,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .arrays import BoolArray, FloatArray
 from .bridge import ModalBridge
 from .engine import CrossingEngine, validate_member
 from .metrics import OnlineWeighting
 from .simulate import SimulationConfig
 from .vehicle import BOGIE0, HEAVE, PITCH, ROLL, SWAY, YAW
 
-FloatArray = np.ndarray
 Range = float | tuple[float, float]
 
 CONTROL_MODES = ("heave", "heave+guidance")
@@ -626,8 +626,8 @@ class SuspensionTask:
         return forces
 
     def step(
-        self, action: FloatArray, rngs: list[np.random.Generator], active: FloatArray
-    ) -> tuple[FloatArray, dict[str, FloatArray], FloatArray, FloatArray]:
+        self, action: FloatArray, rngs: list[np.random.Generator], active: BoolArray
+    ) -> tuple[FloatArray, dict[str, FloatArray], BoolArray, BoolArray]:
         """One control step of every member; ``active`` marks members whose result is used.
 
         Returns (observations (B, obs), reward terms dict of (B,), terminated, truncated).
@@ -674,9 +674,9 @@ class SuspensionTask:
         self,
         obs: FloatArray,
         terms: dict[str, FloatArray],
-        exited: FloatArray,
-        truncated: FloatArray,
-    ) -> tuple[FloatArray, dict[str, FloatArray], FloatArray, FloatArray]:
+        exited: BoolArray,
+        truncated: BoolArray,
+    ) -> tuple[FloatArray, dict[str, FloatArray], BoolArray, BoolArray]:
         """Apply ``terminate_on_band_exit`` to a step whose band exits ended the episode."""
         self.last_band_exit = exited.copy()
         obs = self._with_estimate(obs)

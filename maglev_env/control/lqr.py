@@ -57,6 +57,7 @@ import numpy as np
 import scipy.linalg
 from scipy.signal import cont2discrete
 
+from ..arrays import ComplexArray, FloatArray
 from ..estimation import (
     N_DOF,
     NOISE_FLOOR,
@@ -79,7 +80,6 @@ from .skyhook import (
     check_observation,
 )
 
-FloatArray = np.ndarray
 Filter = tuple[FloatArray, FloatArray, FloatArray, FloatArray]  # (A, B, C, D)
 
 _sos_state_space = sos_state_space  # the name the tests and older code use
@@ -112,7 +112,7 @@ class LQRDesign:
     b: FloatArray
     k: FloatArray  # a = -k X
     p: FloatArray
-    closed_loop_eigenvalues: FloatArray  # of A - B K
+    closed_loop_eigenvalues: ComplexArray  # of A - B K
     int_map: FloatArray  # P: iota' = P g (orthonormal rows)
     n_wk: int
     n_wd: int
@@ -325,7 +325,7 @@ class _LQRBase:
             }
         )
 
-    def blend_eigenvalues(self, beta: float) -> FloatArray:
+    def blend_eigenvalues(self, beta: float) -> ComplexArray:
         """Closed-loop eigenvalues of the design model with the gain frozen at ``beta``: the
         plant with the controller's integral and filter states, each design's gain zero on
         the states it does not have."""

@@ -47,10 +47,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..arrays import FloatArray
 from ..bridge import paper_bridge
 from ..task import TaskConfig, force_limit_n, observation_groups
-
-FloatArray = np.ndarray
 
 N_BOGIES = 6
 

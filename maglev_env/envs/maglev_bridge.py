@@ -11,11 +11,11 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from ..arrays import BoolArray, FloatArray
 from ..bridge import ModalBridge
 from ..control.residual import Controller, check_residual, combine, make_base
 from ..task import REWARD_NAMES, SuspensionTask, TaskConfig
 
-FloatArray = np.ndarray
 REWARD_TERMS = REWARD_NAMES  # the reward terms reported in info (their sum is the reward)
 
 
@@ -292,7 +292,7 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _step_task(
         self, a: FloatArray
-    ) -> tuple[FloatArray, dict, FloatArray, FloatArray, FloatArray]:
+    ) -> tuple[FloatArray, dict, BoolArray, BoolArray, FloatArray]:
         obs, terms, terminated, truncated = self.task.step(a, [self.np_random], np.ones(1, bool))
         return obs, terms, terminated, truncated, self.task.last_gap_max
 

@@ -20,9 +20,11 @@ def test_render_fps_is_the_control_rate(tmp_path, control_dt: float, fps: int) -
 
     env = gymnasium.make("MaglevGround-v1", render_mode="rgb_array", control_dt=control_dt)
     assert env.metadata["render_fps"] == fps
-    # RecordVideo takes a frame per step and plays them at render_fps: real time.
-    assert RecordVideo(env, str(tmp_path / "video"), disable_logger=True).frames_per_sec == fps
     assert MaglevBridgeEnv.metadata["render_fps"] == 100  # the default control rate
+    # RecordVideo takes a frame per step and plays them at render_fps: real time. It needs
+    # moviepy (the video extra).
+    pytest.importorskip("moviepy")
+    assert RecordVideo(env, str(tmp_path / "video"), disable_logger=True).frames_per_sec == fps
 
 
 def _steps(env: MaglevBridgeEnv, n: int) -> list[np.ndarray]:

@@ -89,6 +89,7 @@ from typing import Any, NoReturn
 import numpy as np
 import yaml
 
+from . import dotted
 from .benchmark import plain
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -392,17 +393,10 @@ def deep_merge(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, A
 
 def set_dotted(entry: dict[str, Any], key: str, value: Any) -> None:
     """Set ``a.b.c`` in nested mappings, creating the missing ones."""
-    parts = key.split(".")
-    node = entry
-    for i, part in enumerate(parts[:-1]):
-        child = node.get(part)
-        if child is None:
-            child = node[part] = {}
-        if not isinstance(child, dict):
-            where = ".".join(parts[: i + 1])
-            raise SweepError(f"{key}: {where} is {child!r}, not a mapping")
-        node = child
-    node[parts[-1]] = copy.deepcopy(value)
+    try:
+        dotted.set_dotted(entry, key.split("."), value)
+    except ValueError as exc:
+        raise SweepError(f"{key}: {exc}") from None
 
 
 def get_dotted(data: Mapping[str, Any], key: str) -> Any:

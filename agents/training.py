@@ -77,6 +77,7 @@ from maglev_env.fileio import (
 )
 
 from .controllers import NORMALISER_FILE, ObsNormaliser
+from .dotted import set_dotted
 from .residual import check_residual
 from .sb3_vec_env import MaglevSB3VecEnv
 
@@ -310,16 +311,10 @@ def apply_overrides(entry: dict[str, Any], overrides: dict[str, Any], algo: str)
                 f"allowed: {sorted(_allowed_hyperparams(algo))}, and the run keys "
                 f"{list(RUN_KEYS)}"
             )
-        node = entry
-        for i, part in enumerate(parts[:-1]):
-            child = node.get(part)
-            if child is None:
-                child = node[part] = {}
-            if not isinstance(child, dict):
-                where = ".".join(parts[: i + 1])
-                raise ValueError(f"--set {key}: {where} is {child!r}, not a mapping")
-            node = child
-        node[parts[-1]] = copy.deepcopy(value)
+        try:
+            set_dotted(entry, parts, value)
+        except ValueError as exc:
+            raise ValueError(f"--set {key}: {exc}") from None
     return entry
 
 

@@ -197,6 +197,16 @@ def test_overwrite_checks_every_argument_before_touching_the_run(
         ("MaglevBridge-v1: {eval_env_kwargs: {speed_kmh: 0}}\n", "speed_kmh"),
         ("MaglevBridge-v1: {policy_kwargs: {net_arc: [8]}}\n", "net_arc"),
         ("MaglevBridge-v1: {base: skyhok}\n", "skyhok"),
+        *(
+            (f"MaglevBridge-v1: {{total_timesteps: 300, stages: {stages}}}\n", needle)
+            for stages, needle in [
+                ("[]", "stages must be a non-empty list"),
+                ("[{timesteps: 0}]", "stages[0].timesteps"),
+                ("[{timesteps: 10, wind: 1}]", "stages[0] takes timesteps and env_kwargs"),
+                ("[{timesteps: 10, env_kwargs: {wind_speed: 99}}]", "stages[0].env_kwargs"),
+                ("[{timesteps: 500}]", "total_timesteps must be > 500"),
+            ]
+        ),
     ],
 )
 def test_bad_hyperparameter_files_give_one_line(
@@ -459,27 +469,6 @@ def test_stages_train_on_each_stage_s_environment_in_turn(
     # The normaliser carries over: its count is that of every stage's steps.
     stats = np.load(out / "vecnormalize.npz")
     assert float(stats["count"]) >= 96
-
-
-@pytest.mark.parametrize(
-    ("stages", "needle"),
-    [
-        ("[]", "stages must be a non-empty list"),
-        ("[{timesteps: 0}]", "stages[0].timesteps"),
-        ("[{timesteps: 10, wind: 1}]", "stages[0] takes timesteps and env_kwargs"),
-        ("[{timesteps: 10, env_kwargs: {wind_speed: 99}}]", "stages[0].env_kwargs"),
-        ("[{timesteps: 500}]", "total_timesteps must be > 500"),
-    ],
-)
-def test_bad_stages_give_one_line(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], stages: str, needle: str
-) -> None:
-    config = tmp_path / "hp.yml"
-    config.write_text(f"MaglevBridge-v1:\n  total_timesteps: 300\n  stages: {stages}\n")
-    out = tmp_path / "run"
-    code, err = _main(capsys, "--config", str(config), "--out", str(out))
-    assert code == 2 and needle in err and err.count("\n") == 1, err
-    assert not out.exists()
 
 
 def test_set_applies_over_the_file_entry_and_is_recorded(tmp_path: Path) -> None:

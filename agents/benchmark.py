@@ -104,6 +104,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from maglev_env.arrays import FloatArray
+from maglev_env.control.shield import Shield, ShieldedController, ShieldSpec
 from maglev_env.envs import MaglevBridgeEnv
 from maglev_env.metrics import default_nperseg, one_sided_psd, ride_summary
 from maglev_env.task import TaskConfig
@@ -388,9 +389,10 @@ class _SB3Factory:
         algo: str | None,
         base: str | None = None,
         residual_scale: float = 1.0,
+        shield: ShieldSpec | None = None,
     ) -> None:
         self.name, self.model, self.vecnorm, self.algo = name, model, vecnorm, algo
-        self.base, self.residual_scale = base, residual_scale
+        self.base, self.residual_scale, self.shield = base, residual_scale, shield
         self.controller: SB3Controller | None = None
 
     def load(self) -> SB3Controller:
@@ -415,11 +417,14 @@ class _SB3Factory:
     def __call__(self, config: TaskConfig) -> Controller:
         self.load()
         assert self.controller is not None
-        if self.base is None:
-            return self.controller
-        # The base is built for the scenario (its gains depend on the force limit and layout).
-        base = make_base(self.base, config)
-        return ResidualController(self.controller, base, self.residual_scale, name=self.name)
+        ctrl: Controller = self.controller
+        if self.base is not None:
+            # The base is built for the scenario (its gains depend on the force limit and layout).
+            base = make_base(self.base, config)
+            ctrl = ResidualController(self.controller, base, self.residual_scale, name=self.name)
+        if self.shield is not None:
+            ctrl = ShieldedController(ctrl, Shield(config, self.shield), name=self.name)
+        return ctrl
 
 
 def sb3_spec(name: str, path: str | Path) -> ControllerSpec:
@@ -429,6 +434,7 @@ def sb3_spec(name: str, path: str | Path) -> ControllerSpec:
     algo = None
     base = None
     scale = 1.0
+    shield = None
     if config is not None:
         cfg = _load_yaml(config)
         run_kwargs = cfg.get("env_kwargs") or {}
@@ -438,7 +444,8 @@ def sb3_spec(name: str, path: str | Path) -> ControllerSpec:
         scale = float(cfg.get("residual_scale", 1.0))
         try:
             check_residual(base, scale)
-        except ValueError as exc:
+            shield = ShieldSpec.parse(cfg.get("shield"))
+        except (TypeError, ValueError) as exc:
             raise BenchmarkError(f"{config}: {exc}") from None
         normalize = cfg.get("normalize")
         # VecNormalize normalises observations unless told norm_obs: false.
@@ -451,7 +458,9 @@ def sb3_spec(name: str, path: str | Path) -> ControllerSpec:
     desc = f"{model}" + (f" + {vecnorm.name}" if vecnorm else " (no VecNormalize)")
     if base is not None:
         desc += f", residual x{scale:g} on {base}"
-    factory = _SB3Factory(name, model, vecnorm, algo, base, scale)
+    if shield is not None:
+        desc += f", trained with the {shield.guard} shield (band {shield.band})"
+    factory = _SB3Factory(name, model, vecnorm, algo, base, scale, shield)
     factory.load()  # now: a model that cannot be loaded is an error, not a missing row
     return ControllerSpec(name, factory, env_kwargs, desc)
 
@@ -490,13 +499,54 @@ def seed_specs(name: str, paths: Sequence[str | Path]) -> list[ControllerSpec]:
     return specs
 
 
+SHIELD_SUFFIX = "+shield"
+
+
+def shielded_spec(spec: ControllerSpec, shield: ShieldSpec | None = None) -> ControllerSpec:
+    """``spec`` behind the safety layer (:mod:`maglev_env.control.shield`, default hand-over),
+    named ``NAME+shield``; the shield reads the sensors, so the controller's observation must
+    have them."""
+    shield = shield or ShieldSpec()
+
+    def make(config: TaskConfig) -> Controller:
+        inner = spec.make(config)
+        if isinstance(inner, ShieldedController):
+            raise ControllerUnavailable("it already runs behind a shield")
+        try:
+            guard = Shield(config, shield)
+        except ValueError as exc:
+            raise ControllerUnavailable(f"the shield cannot run: {exc}") from None
+        return ShieldedController(inner, guard, name=spec.name + SHIELD_SUFFIX)
+
+    out = ControllerSpec(
+        spec.name + SHIELD_SUFFIX,
+        make,
+        dict(spec.env_kwargs),
+        f"{spec.description}, behind the {shield.guard} shield (band {shield.band})",
+    )
+    if spec.group is not None:
+        out.group = spec.group + SHIELD_SUFFIX
+    return out
+
+
 def parse_controllers(text: str) -> list[ControllerSpec]:
-    """Controller specs from ``passive,skyhook,lqr,lqr-full,NAME=PATH,...``."""
+    """Controller specs from ``passive,skyhook,lqr,lqr-full,NAME=PATH,...``; a name ending in
+    ``+shield`` (``skyhook+shield``, ``ppo+shield=PATH``) runs that controller behind the
+    safety layer of :mod:`maglev_env.control.shield`."""
     items = [s.strip() for s in text.split(",") if s.strip()]
     if not items:
         raise BenchmarkError("--controllers is empty")
     specs: list[ControllerSpec] = []
     for item in items:
+        head = item.split("=", 1)[0].strip()
+        if head.endswith(SHIELD_SUFFIX) and head != SHIELD_SUFFIX:
+            rest = item[len(head) :]
+            for spec in parse_controllers(head[: -len(SHIELD_SUFFIX)] + rest):
+                member = shielded_spec(spec)
+                if any(s.name == member.name for s in specs):
+                    raise BenchmarkError(f"controller {member.name!r} is listed twice")
+                specs.append(member)
+            continue
         if "=" in item:
             name, path = (s.strip() for s in item.split("=", 1))
             if not name or not path:

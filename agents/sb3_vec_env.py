@@ -19,7 +19,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from maglev_env.bridge import ModalBridge
-from maglev_env.control.residual import Controller, check_residual, combine, make_base
+from maglev_env.control.pipeline import ActionPipeline
 from maglev_env.envs import MaglevBridgeEnv
 from maglev_env.envs.maglev_bridge import REWARD_TERMS, _check_action, _config
 from maglev_env.task import SuspensionTask
@@ -38,6 +38,9 @@ class MaglevSB3VecEnv(VecEnv):
             the same sum as the ``base`` argument of :class:`~maglev_env.envs.MaglevBridgeEnv`,
             so a policy trained here runs on ``gymnasium.make(env_id, base=...)``.
         residual_scale: factor on the agent's action when it is added to the base's.
+        shield: None, or the safety layer that hands the action over to a gap-holding
+            controller near the band edge (:class:`maglev_env.control.shield.ShieldSpec`, a
+            guard name or a mapping), as the ``shield`` argument of the environments.
         reseed: if given, every ``reset()`` seeds the members ``reseed + i`` again, so that
             repeated evaluations run the same crossings (the autoresets within go on from
             those generators).
@@ -52,17 +55,15 @@ class MaglevSB3VecEnv(VecEnv):
         bridge: ModalBridge | None = None,
         base: str | None = None,
         residual_scale: float = 1.0,
+        shield: Any = None,
         reseed: int | None = None,
         **kwargs: Any,
     ) -> None:
         if not (isinstance(num_envs, int) and num_envs >= 1):
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        check_residual(base, residual_scale)
         self.task = SuspensionTask(_config(kwargs, on_bridge), num_envs, bridge)
-        self.base: Controller | None = (
-            make_base(base, self.task.config) if base is not None else None
-        )
-        self.residual_scale = float(residual_scale)
+        self.pipeline = ActionPipeline(self.task.config, base, residual_scale, shield)
+        self.residual_scale = self.pipeline.residual_scale
         self.reseed = reseed
         low, high = self.task.observation_bounds()
         obs_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
@@ -76,6 +77,11 @@ class MaglevSB3VecEnv(VecEnv):
         self._steps = np.zeros(num_envs, dtype=np.int64)
         self._actions: np.ndarray | None = None
         self._obs: np.ndarray | None = None  # the last raw observations (the base's input)
+
+    @property
+    def base(self) -> Any:
+        """The base controller of a residual policy, or None."""
+        return self.pipeline.base
 
     def _rng(self, i: int) -> np.random.Generator:
         seed = self._seeds[i]
@@ -103,8 +109,7 @@ class MaglevSB3VecEnv(VecEnv):
         obs = np.stack([self._reset_member(i) for i in range(self.num_envs)])
         self._reset_seeds()
         self._reset_options()
-        if self.base is not None:
-            self.base.reset()
+        self.pipeline.reset()
         self._obs = obs.astype(np.float32)
         return self._obs.copy()
 
@@ -116,10 +121,10 @@ class MaglevSB3VecEnv(VecEnv):
             raise RuntimeError("step_async() must come before step_wait()")
         rngs = [r if r is not None else self._rng(i) for i, r in enumerate(self.rngs)]
         actions = self._actions
-        if self.base is not None:
+        if self.pipeline.reads_obs:
             if self._obs is None:
                 raise RuntimeError("reset() must come before the first step")
-            actions = combine(self.base.act(self._obs), actions, self.residual_scale)
+            actions = self.pipeline(self._obs, actions)
         obs, terms, terminated, truncated = self.task.step(
             actions, rngs, np.ones(self.num_envs, dtype=bool)
         )
@@ -140,8 +145,8 @@ class MaglevSB3VecEnv(VecEnv):
                 info["terminal_observation"] = obs[i].copy()
                 obs[i] = self._reset_member(i).astype(np.float32)
             infos.append(info)
-        if self.base is not None and dones.any():
-            self.base.reset(dones)
+        if dones.any():
+            self.pipeline.reset(dones)
         self._obs = obs.copy()
         return obs, rewards.astype(np.float32), dones, infos
 
@@ -174,8 +179,6 @@ class MaglevSB3VecEnv(VecEnv):
         return [False for _ in self._get_indices(indices)]
 
     def make_single_env(self) -> MaglevBridgeEnv:
-        """A single environment with the same arguments and base (for evaluation or
+        """A single environment with the same arguments, base and shield (for evaluation or
         rendering): the same policy actions drive it as they drive a member here."""
-        return MaglevBridgeEnv(
-            base=self.base_name, residual_scale=self.residual_scale, **self.env_kwargs
-        )
+        return MaglevBridgeEnv(**self.pipeline.kwargs(), **self.env_kwargs)

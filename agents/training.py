@@ -63,6 +63,7 @@ import numpy as np
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
+from maglev_env.control.shield import ShieldSpec
 from maglev_env.envs import ENV_IDS, env_defaults
 from maglev_env.envs.maglev_bridge import _config
 from maglev_env.fileio import (
@@ -102,6 +103,7 @@ RUN_KEYS = (
     "action_noise",
     "base",
     "residual_scale",
+    "shield",
     "stages",
 )
 # The rl-baselines3-zoo's names of run keys: an entry may use either (not both), and is read
@@ -408,7 +410,7 @@ def _check_action_noise(value: Any, algo: str, source: str) -> dict[str, Any] | 
 
 def _check_env_kwargs(kwargs: dict[str, Any], env_id: str, name: str) -> None:
     """Build the task configuration the environment would build, to report a bad argument now."""
-    reserved = {"on_bridge", "num_envs", "base", "residual_scale", "reseed", "bridge"}
+    reserved = {"on_bridge", "num_envs", "base", "residual_scale", "shield", "reseed", "bridge"}
     clash = sorted(reserved & set(kwargs))
     if clash:
         raise ValueError(f"{name}: {clash} cannot be set as environment arguments")
@@ -427,10 +429,12 @@ def make_vec_env(
     training: bool = True,
     base: str | None = None,
     residual_scale: float = 1.0,
+    shield: Any = None,
 ):
     """MaglevSB3VecEnv -> VecMonitor -> VecNormalize (if ``normalize``).
 
-    ``base``: the agent learns a residual on this controller (agents.residual).
+    ``base``: the agent learns a residual on this controller (agents.residual); ``shield``:
+    the safety layer (maglev_env.control.shield) between the agent and the vehicle.
     """
     from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
@@ -440,6 +444,7 @@ def make_vec_env(
         on_bridge=on_bridge,
         base=base,
         residual_scale=residual_scale,
+        shield=shield,
         reseed=None if training else seed,
         **_ranges({**registered, **env_kwargs}),
     )
@@ -508,6 +513,10 @@ def resolve(args: TrainArgs) -> dict[str, Any]:
         check_residual(base, residual_scale)
     except ValueError as exc:
         raise ValueError(f"{source}: {exc}") from None
+    try:
+        shield = ShieldSpec.parse(run.get("shield"))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{source}: shield: {_one_line(str(exc))}") from None
     return {
         "algo": args.algo,
         "env_id": args.env_id,
@@ -526,6 +535,7 @@ def resolve(args: TrainArgs) -> dict[str, Any]:
         "action_noise": _check_action_noise(run.get("action_noise"), args.algo, source),
         "base": base,
         "residual_scale": residual_scale,
+        "shield": None if shield is None else shield.to_dict(),
         "hyperparams": hp,
         "hyperparams_file": _shown(hp_path),
         "set": _plain(args.overrides),
@@ -837,7 +847,7 @@ def train(args: TrainArgs) -> Path:
         cfg["thread_counts"]["xla"] = set_xla_threads(args.threads)
 
     with _Signals() as signals:
-        residual = {"base": cfg["base"], "residual_scale": cfg["residual_scale"]}
+        residual = _pipeline_kwargs(cfg)
         venv = make_vec_env(
             cfg["env_id"],
             cfg["env_kwargs"],
@@ -1037,8 +1047,17 @@ def _learn_stages(
             current.close()
 
 
+def _pipeline_kwargs(cfg: dict[str, Any]) -> dict[str, Any]:
+    """The base and shield arguments of a run's environments (config.yml's keys)."""
+    return {
+        "base": cfg["base"],
+        "residual_scale": cfg["residual_scale"],
+        "shield": cfg.get("shield"),
+    }
+
+
 def _stage_env(cfg: dict[str, Any], env_kwargs: dict[str, Any]) -> Any:
-    residual = {"base": cfg["base"], "residual_scale": cfg["residual_scale"]}
+    residual = _pipeline_kwargs(cfg)
     return make_vec_env(
         cfg["env_id"], env_kwargs, cfg["n_envs"], cfg["seed"], cfg["normalize"], **residual
     )

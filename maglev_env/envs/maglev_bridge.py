@@ -13,7 +13,8 @@ from gymnasium.vector.utils import batch_space
 
 from ..arrays import BoolArray, FloatArray
 from ..bridge import ModalBridge
-from ..control.residual import Controller, check_residual, combine, make_base
+from ..control.pipeline import ActionPipeline
+from ..control.residual import Controller
 from ..task import REWARD_NAMES, SuspensionTask, TaskConfig
 
 REWARD_TERMS = REWARD_NAMES  # the reward terms reported in info (their sum is the reward)
@@ -95,6 +96,14 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     does; a policy trained as a residual on a base runs with ``gymnasium.make(id, base=...)``
     in any library that runs the environment. The spaces are those without a base; the
     observation's previous-action channels hold the applied (summed) action.
+
+    With ``shield="lqg"`` (or a :class:`~maglev_env.control.shield.ShieldSpec` / mapping with
+    ``guard``, ``band``, ``tau_s``) a safety layer sits after the agent (and its base): the
+    applied action is ``(1 - beta) a + beta a_lqg`` with beta rising from 0 to 1 while the
+    largest measured gap deviation, held by a peak detector, goes from 60 % to 90 % of its band
+    (:mod:`maglev_env.control.shield`). Far from the band edge the agent acts alone; near it the
+    LQG controller takes over. ``info["shield_share"]`` is beta on the step. The previous-action
+    channels then hold the shielded action.
 
     ## Observation Space
 
@@ -195,6 +204,7 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     | terminate_on_band_exit | True | end the episode at a gap band exit (False: evaluation) |
     | base | None | "skyhook" or "lqg": the action is a residual on that controller |
     | residual_scale | 1.0 | factor on the action added to the base's, in (0, 2] |
+    | shield | None | "lqg" or ShieldSpec(guard, band=(0.6, 0.9), tau_s=0.5): safety layer |
     | simulation | SimulationConfig() | all simulator parameters |
     | bridge | None | ModalBridge of another bridge |
     | render_mode | None | "rgb_array" |
@@ -219,6 +229,7 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
         on_bridge: bool = True,
         base: str | None = None,
         residual_scale: float = 1.0,
+        shield: Any = None,
         **kwargs: Any,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -226,15 +237,14 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
                 f"got {render_mode!r}"
             )
-        check_residual(base, residual_scale)
         self.render_mode = render_mode
         self.task = SuspensionTask(_config(kwargs, on_bridge), 1, bridge)
         fps = 1.0 / self.task.config.control_dt
         self.metadata = {**self.metadata, "render_fps": round(fps) if fps.is_integer() else fps}
+        self.pipeline = ActionPipeline(self.task.config, base, residual_scale, shield)
         self.base_name = base
-        self.residual_scale = float(residual_scale)
-        self.base: Controller | None = _make_base(base, self.task.config)
-        self._last_obs = np.zeros(0, dtype=np.float32)  # the base's input, set by reset()
+        self.residual_scale = self.pipeline.residual_scale
+        self._last_obs = np.zeros(0, dtype=np.float32)  # the pipeline's input, set by reset()
         low, high = self.task.observation_bounds()
         self.observation_space = spaces.Box(
             low.astype(np.float32), high.astype(np.float32), dtype=np.float32
@@ -260,8 +270,8 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
             "load": float(e.load[0]),
         }
         obs = obs.astype(np.float32)
-        if self.base is not None:
-            self.base.reset()
+        self.pipeline.reset()
+        if self.pipeline.reads_obs:
             self._last_obs = obs.copy()
         return obs, info
 
@@ -269,8 +279,8 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (and after an episode ends)")
         a = _check_action(action, self._action_shape)
-        if self.base is not None:
-            a = combine(self.base.act(self._last_obs), a, self.residual_scale)
+        if self.pipeline.reads_obs:
+            a = self.pipeline(self._last_obs, a)
         obs, terms, terminated, truncated, gap_max = self._step_task(a[None, :])
         e = self.task.engine
         info = {k: float(terms[k][0]) for k in REWARD_TERMS}
@@ -281,12 +291,15 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
         info["wind_speed"] = float(e.wind_speed[0])
         info["load"] = float(e.load[0])
         info["x_vehicle"] = float(e.x_start + e.speed[0] * e.t[0])
+        share = self.pipeline.guard_share
+        if share is not None:
+            info["shield_share"] = float(share[0])
         done_term, done_trunc = bool(terminated[0]), bool(truncated[0])
         self._needs_reset = done_term or done_trunc
         if self._renderer is not None:
             self._renderer.record(self.task)
         out = obs[0].astype(np.float32)
-        if self.base is not None:
+        if self.pipeline.reads_obs:
             self._last_obs = out.copy()
         return out, reward, done_term, done_trunc, info
 
@@ -295,6 +308,11 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> tuple[FloatArray, dict, BoolArray, BoolArray, FloatArray]:
         obs, terms, terminated, truncated = self.task.step(a, [self.np_random], np.ones(1, bool))
         return obs, terms, terminated, truncated, self.task.last_gap_max
+
+    @property
+    def base(self) -> Controller | None:
+        """The base controller of a residual policy, or None."""
+        return self.pipeline.base
 
     @property
     def observation_layout(self) -> dict[str, tuple[int, int, float]]:
@@ -318,17 +336,6 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-def _make_base(base: str | None, config: TaskConfig) -> Controller | None:
-    """The base controller of the ``base`` argument, or None; ValueError if ``config`` does not
-    give it the observation it reads."""
-    if base is None:
-        return None
-    try:
-        return make_base(base, config)
-    except ValueError as exc:
-        raise ValueError(f"base={base!r} cannot run on this configuration: {exc}") from None
 
 
 class MaglevGroundEnv(MaglevBridgeEnv):
@@ -362,6 +369,7 @@ class MaglevBridgeVectorEnv(VectorEnv):
         render_mode: str | None = None,
         base: str | None = None,
         residual_scale: float = 1.0,
+        shield: Any = None,
         **kwargs: Any,
     ) -> None:
         if not (isinstance(num_envs, int) and num_envs >= 1):
@@ -374,14 +382,13 @@ class MaglevBridgeVectorEnv(VectorEnv):
             raise ValueError(
                 f"max_episode_steps must be an integer >= 1, got {max_episode_steps!r}"
             )
-        check_residual(base, residual_scale)
         self.num_envs = num_envs
         self.max_episode_steps = max_episode_steps
         self.task = SuspensionTask(_config(kwargs, on_bridge), num_envs, bridge)
+        self.pipeline = ActionPipeline(self.task.config, base, residual_scale, shield)
         self.base_name = base
-        self.residual_scale = float(residual_scale)
-        self.base: Controller | None = _make_base(base, self.task.config)
-        self._last_obs = np.zeros((num_envs, 0), dtype=np.float32)  # the base's input
+        self.residual_scale = self.pipeline.residual_scale
+        self._last_obs = np.zeros((num_envs, 0), dtype=np.float32)  # the pipeline's input
         low, high = self.task.observation_bounds()
         self.single_observation_space = spaces.Box(
             low.astype(np.float32), high.astype(np.float32), dtype=np.float32
@@ -394,6 +401,11 @@ class MaglevBridgeVectorEnv(VectorEnv):
         self._prev_done = np.zeros(num_envs, dtype=bool)
         self._steps = np.zeros(num_envs, dtype=np.int64)
         self._options: dict[str, Any] | None = None
+
+    @property
+    def base(self) -> Controller | None:
+        """The base controller of a residual policy, or None."""
+        return self.pipeline.base
 
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
@@ -427,8 +439,8 @@ class MaglevBridgeVectorEnv(VectorEnv):
         self._prev_done[:] = False
         self._steps[:] = 0
         obs = self._obs.astype(np.float32)
-        if self.base is not None:
-            self.base.reset()
+        self.pipeline.reset()
+        if self.pipeline.reads_obs:
             self._last_obs = obs.copy()
         e = self.task.engine
         infos = {
@@ -445,8 +457,8 @@ class MaglevBridgeVectorEnv(VectorEnv):
         if not self.rngs:
             raise RuntimeError("call reset() before step()")
         a = _check_action(actions, (self.num_envs, self.task.n_actions))
-        if self.base is not None:
-            a = combine(self.base.act(self._last_obs), a, self.residual_scale)
+        if self.pipeline.reads_obs:
+            a = self.pipeline(self._last_obs, a)
         active = ~self._prev_done
         obs, terms, terminated, truncated = self.task.step(a, self.rngs, active)
         self._steps += 1
@@ -461,10 +473,13 @@ class MaglevBridgeVectorEnv(VectorEnv):
             terminated[i] = truncated[i] = info["band_exit"][i] = False
             for k in REWARD_TERMS:
                 info[k][i] = 0.0
+        share = self.pipeline.guard_share
+        if share is not None:
+            info["shield_share"] = np.where(active, share, 0.0)
         info.update({f"_{k}": active.copy() for k in list(info)})
-        if self.base is not None:
+        if self.pipeline.reads_obs:
             if self._prev_done.any():
-                self.base.reset(self._prev_done)  # those members started a new episode
+                self.pipeline.reset(self._prev_done)  # those members started a new episode
             self._last_obs = obs.astype(np.float32)
         self._prev_done = terminated | truncated
         return (

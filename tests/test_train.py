@@ -197,6 +197,8 @@ def test_overwrite_checks_every_argument_before_touching_the_run(
         ("MaglevBridge-v1: {eval_env_kwargs: {speed_kmh: 0}}\n", "speed_kmh"),
         ("MaglevBridge-v1: {policy_kwargs: {net_arc: [8]}}\n", "net_arc"),
         ("MaglevBridge-v1: {base: skyhok}\n", "skyhok"),
+        ("MaglevBridge-v1: {shield: {band: [0.9, 0.2]}}\n", "shield: shield band must be"),
+        ("MaglevBridge-v1: {env_kwargs: {shield: lqg}}\n", "['shield'] cannot be set as env"),
         *(
             (f"MaglevBridge-v1: {{total_timesteps: 300, stages: {stages}}}\n", needle)
             for stages, needle in [
@@ -418,6 +420,19 @@ def test_config_records_the_registered_arguments_of_the_version() -> None:
     assert (old["env_kwargs"]["w_gap"], old["env_kwargs"]["w_effort"]) == (0.5, 0.05)
     assert "w_gap" not in new["env_kwargs"]  # the current TaskConfig defaults apply
     assert new["env_id"] == "MaglevGround-v1"
+
+
+def test_config_records_the_shield_in_its_plain_form() -> None:
+    from agents.training import TrainArgs, _pipeline_kwargs, resolve
+
+    plain = resolve(TrainArgs(algo="ppo", env_id="MaglevGround-v1"))
+    assert plain["shield"] is None
+    cfg = resolve(
+        TrainArgs(algo="ppo", env_id="MaglevGround-v1", overrides={"shield": {"tau_s": 1}})
+    )
+    assert cfg["shield"] == {"guard": "lqg", "band": [0.6, 0.9], "tau_s": 1.0}
+    assert yaml.safe_load(yaml.safe_dump(cfg["shield"])) == cfg["shield"]
+    assert _pipeline_kwargs(cfg)["shield"] == cfg["shield"]
 
 
 def test_stages_train_on_each_stage_s_environment_in_turn(

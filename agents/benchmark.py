@@ -62,7 +62,9 @@ Metrics, per episode, from per-control-step records (fs = 1 / control_dt, 100 Hz
   ``band_exit``: whether a gap left its safe band, ``band_exit_share_pct`` the share of the
   crossing's control steps with a gap outside it, ``contact_events`` the number of times a
   magnet gap closed to 0 or below; ``gap_terminated`` and its time when the episode was ended
-  by a band exit (``run_past_band_exit=False`` only);
+  by a band exit (``run_past_band_exit=False`` only); ``shield_share_pct``: for a controller
+  behind the safety layer (:mod:`maglev_env.control.shield`), the mean share of the guard in
+  the applied action over the crossing (null without a shield);
 - ``control_force_rms`` and ``control_force_peak`` (N): clipped action x force limit, r.m.s. over
   time and actuators, and the largest |force|;
 - ``actuator_power_abs`` and ``actuator_power_positive`` (W): with F_j held over a control step
@@ -157,6 +159,7 @@ METRIC_KEYS = (
     "gap_min_mm",
     "band_exit_share_pct",
     "contact_events",
+    "shield_share_pct",
 )
 # Extremes aggregate as the worst episode, everything else as the mean.
 WORST_KEYS = (
@@ -591,6 +594,7 @@ class Trace:
     gap_limit_m: float
     band_exit: FloatArray | None = None  # a gap outside its band at the end of the step
     gap_min: FloatArray | None = None  # smallest vertical magnet gap (m)
+    shield_share: FloatArray | None = None  # the shield's guard share beta (shielded only)
 
 
 def run_episode(
@@ -616,11 +620,15 @@ def run_episode(
     phi_prev = shapes()
     member = np.array([0])
     nominal = task.nominal_gap
-    keys = ("t", "acc", "gap", "force", "power", "reward", "exit", "gap_min")
+    keys = ("t", "acc", "gap", "force", "power", "reward", "exit", "gap_min", "shield")
     rows: dict[str, list[Any]] = {k: [] for k in keys}
+    shield = getattr(controller, "shield", None)
+    shield = shield if isinstance(shield, Shield) else None
     terminated = False
     while True:
         action = np.asarray(controller.act(obs), dtype=np.float64)
+        if shield is not None:
+            rows["shield"].append(float(shield.beta[0]))
         if action.size != int(np.prod(shape)):
             raise ControllerUnavailable(
                 f"returned an action of shape {action.shape}, the environment needs {shape}"
@@ -658,6 +666,7 @@ def run_episode(
         gap_limit_m=task.config.gap_limit_m,
         band_exit=np.asarray(rows["exit"], dtype=bool),
         gap_min=np.asarray(rows["gap_min"]),
+        shield_share=np.asarray(rows["shield"]) if shield is not None else None,
     )
     scen = {k: float(getattr(engine, k)[0]) for k in SCENARIO_KEYS}
     return trace, scen
@@ -696,6 +705,9 @@ def episode_metrics(trace: Trace) -> dict[str, Any]:
         "gap_terminated": trace.terminated,
         "terminated_at_s": float(trace.t[-1]) if trace.terminated else None,
         **_safety(trace),
+        "shield_share_pct": (
+            nan if trace.shield_share is None else 100.0 * float(trace.shield_share.mean())
+        ),
     }
 
 
@@ -1128,6 +1140,7 @@ TABLE_COLUMNS = (
     ("band exits", "band_exits", "{}"),
     ("% outside", "band_exit_share_pct", "{:.2f}"),
     ("contacts", "contact_events", "{}"),
+    ("shield %", "shield_share_pct", "{:.1f}"),
     ("F rms (kN)", "control_force_rms", "{:.2f}"),
     ("F peak (kN)", "control_force_peak", "{:.2f}"),
     ("P abs (kW)", "actuator_power_abs", "{:.2f}"),

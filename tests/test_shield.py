@@ -253,6 +253,9 @@ def test_benchmark_runs_a_controller_behind_the_shield_by_its_name() -> None:
     assert set(rows) == {"passive", "skyhook", "skyhook+shield"}
     assert rows["skyhook+shield"]["episodes"] == 1
     assert np.isfinite(rows["skyhook+shield"]["cabin_vertical_awk"])
+    assert 0.0 <= rows["skyhook+shield"]["shield_share_pct"] <= 100.0
+    assert np.isnan(rows["skyhook"]["shield_share_pct"])  # no shield: no share
+    assert "shield %" in result.markdown_table()
 
 
 def test_a_run_trained_with_a_shield_is_benchmarked_behind_it(tmp_path: Path) -> None:

@@ -1,0 +1,482 @@
+"""Scenarios and controller specs of the benchmark (:mod:`agents.benchmark`).
+
+The constants and errors every part of the benchmark shares, :class:`Scenario` and
+``--scenarios``, :class:`ControllerSpec`, the built-in controllers, saved Stable-Baselines3
+models (with their residual base and shield) and ``--controllers``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from maglev_env.control.shield import Shield, ShieldedController, ShieldSpec
+from maglev_env.task import TaskConfig
+
+from .controllers import Controller, PassiveController, SB3Controller
+from .residual import ResidualController, check_residual, make_base
+
+DEFAULT_SEED = 1_000_000
+DEFAULT_SCENARIOS = (
+    "bridge:100:20,bridge:60:0,bridge:140:10,bridge:100:30,"
+    "ground:100:20,ground:60:0,ground:140:10,ground:100:30"
+)
+DEFAULT_OUT = Path("benchmark_out")
+CASES = ("bridge", "ground")
+SCENARIO_KEYS = ("speed_kmh", "wind_speed", "load")
+# Options of a trained run that describe the controller's sensing and actuation; the rest of the
+# crossing (route, gap limit, simulator) stays the benchmark's so all controllers see the same.
+CONTROLLER_ENV_KEYS = (
+    "control",
+    "observation",
+    "sensor_noise_std",
+    "history",
+    "force_limit_fraction",
+    "control_dt",
+)
+MODEL_FILES = ("best_model.zip", "final_model.zip", "interrupted_model.zip")
+OUTPUT_FILES = (
+    "results.md",
+    "results.csv",
+    "results.json",
+    "awk_bars.png",
+    "psd_vertical.png",
+    "timeseries_headline.png",
+)
+METRIC_KEYS = (
+    "cabin_vertical_awk",
+    "cabin_lateral_awd",
+    "sperling_vertical",
+    "sperling_lateral",
+    "cabin_vertical_peak",
+    "cabin_lateral_peak",
+    "gap_deviation_max_mm",
+    "control_force_rms",
+    "control_force_peak",
+    "actuator_power_abs",
+    "actuator_power_positive",
+    "episode_return",
+    "duration_s",
+    "gap_min_mm",
+    "band_exit_share_pct",
+    "contact_events",
+    "shield_share_pct",
+)
+# Extremes aggregate as the worst episode, everything else as the mean.
+WORST_KEYS = (
+    "cabin_vertical_peak",
+    "cabin_lateral_peak",
+    "gap_deviation_max_mm",
+    "control_force_peak",
+)
+LOWEST_KEYS = ("gap_min_mm",)  # the worst episode is the lowest
+SUM_KEYS = ("contact_events",)
+REDUCTION_KEYS = ("vertical_awk_reduction_pct", "lateral_awd_reduction_pct")
+BOOTSTRAP_REPS = 5000
+MIN_RIDE_SAMPLES = 8  # the PSD behind Sperling's index needs at least 8 samples
+
+Range = tuple[float, float]
+
+
+class BenchmarkError(ValueError):
+    """A bad controller, scenario or argument (the command line exits with status 2)."""
+
+
+class ControllerUnavailable(RuntimeError):
+    """A controller that cannot be imported, built or run on a scenario's environment."""
+
+
+# -- scenarios ----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One crossing condition: case, speed (km/h), mean wind (m/s), payload, each fixed or a range.
+
+    Ranges are drawn per episode from the episode's seed, identically for every controller.
+    """
+
+    case: str
+    speed_kmh: Range
+    wind_speed: Range
+    load: Range = (0.0, 0.0)
+
+    @property
+    def on_bridge(self) -> bool:
+        return self.case == "bridge"
+
+    @property
+    def name(self) -> str:
+        parts = [self.case, _fmt_range(self.speed_kmh), _fmt_range(self.wind_speed)]
+        if self.load != (0.0, 0.0):
+            parts.append(_fmt_range(self.load))
+        return ":".join(parts)
+
+    def env_kwargs(self) -> dict[str, Any]:
+        """The environment arguments that fix (or bound) the scenario."""
+        return {k: getattr(self, k) for k in SCENARIO_KEYS}
+
+    def reset_options(self) -> dict[str, float]:
+        """Reset options for the fixed values (ranges are left to the seeded draw)."""
+        return {k: getattr(self, k)[0] for k in SCENARIO_KEYS if _is_fixed(getattr(self, k))}
+
+
+def _is_fixed(r: Range) -> bool:
+    return r[0] == r[1]
+
+
+def _fmt_range(r: Range) -> str:
+    return f"{r[0]:g}" if _is_fixed(r) else f"{r[0]:g}-{r[1]:g}"
+
+
+def _as_range(value: Any) -> Range:
+    if isinstance(value, (list, tuple)):
+        lo, hi = value
+        return (float(lo), float(hi))
+    return (float(value), float(value))
+
+
+def make_scenario(case: str, speed_kmh: Any, wind_speed: Any, load: Any = 0.0) -> Scenario:
+    """A validated :class:`Scenario` (values are numbers or (low, high) pairs)."""
+    if case not in CASES:
+        raise BenchmarkError(f"scenario case must be one of {CASES}, got {case!r}")
+    try:
+        sc = Scenario(case, _as_range(speed_kmh), _as_range(wind_speed), _as_range(load))
+        TaskConfig(on_bridge=sc.on_bridge, **sc.env_kwargs())
+    except (TypeError, ValueError) as exc:
+        raise BenchmarkError(f"bad scenario {case}:{speed_kmh}:{wind_speed}: {exc}") from None
+    return sc
+
+
+def parse_scenarios(text: str) -> list[Scenario]:
+    """Scenarios from ``case:km/h:m/s[:load],...``, e.g. ``bridge:100:20,ground:60-140:0``."""
+    items = [s.strip() for s in text.split(",") if s.strip()]
+    if not items:
+        raise BenchmarkError("--scenarios is empty")
+    out: list[Scenario] = []
+    for item in items:
+        parts = item.split(":")
+        if len(parts) not in (3, 4):
+            raise BenchmarkError(
+                f"bad scenario {item!r}: expected case:km/h:m/s[:load], e.g. bridge:100:20"
+            )
+        try:
+            values = [_parse_value(p) for p in parts[1:]]
+        except ValueError:
+            raise BenchmarkError(
+                f"bad scenario {item!r}: values must be numbers or ranges lo-hi"
+            ) from None
+        sc = make_scenario(parts[0], *values)
+        if sc in out:
+            raise BenchmarkError(f"scenario {sc.name} is listed twice")
+        out.append(sc)
+    return out
+
+
+def _parse_value(text: str) -> float | Range:
+    if "-" in text.strip()[1:]:
+        lo, hi = text.split("-", 1)
+        return (float(lo), float(hi))
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(text)
+    return value
+
+
+# -- controllers --------------------------------------------------------------------------------
+
+
+@dataclass
+class ControllerSpec:
+    """How to build a controller for a scenario.
+
+    Attributes:
+        name: label in the results.
+        make: builds the controller from the environment's TaskConfig.
+        env_kwargs: the controller's environment options (observation, control, ...).
+        description: what it is, for results.md.
+        group: for one training seed of several (``NAME=PATH1+PATH2``), the NAME whose row
+            holds the mean over the seeds.
+    """
+
+    name: str
+    make: Callable[[TaskConfig], Controller]
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    description: str = ""
+    group: str | None = None
+
+
+def _lazy_class(module: str, cls: str) -> Callable[[TaskConfig], Controller]:
+    def make(config: TaskConfig) -> Controller:
+        try:
+            factory = getattr(importlib.import_module(module), cls)
+        except (ImportError, AttributeError) as exc:
+            raise ControllerUnavailable(
+                f"cannot import {module}.{cls} ({type(exc).__name__}: {exc})"
+            ) from exc
+        return factory(config)
+
+    return make
+
+
+def passive_spec() -> ControllerSpec:
+    return ControllerSpec(
+        "passive", lambda cfg: PassiveController(cfg.n_actions), {}, "zero modulation (passive EMS)"
+    )
+
+
+BUILTIN: dict[str, Callable[[], ControllerSpec]] = {
+    "passive": passive_spec,
+    "skyhook": lambda: ControllerSpec(
+        "skyhook",
+        _lazy_class("agents.skyhook", "SkyhookController"),
+        {"observation": "sensors"},
+        "agents.skyhook.SkyhookController, sensors",
+    ),
+    "lqr": lambda: ControllerSpec(
+        "lqr",
+        _lazy_class("agents.lqr", "LQGController"),
+        {"observation": "sensors"},
+        "agents.lqr.LQGController (LQR with an observer), sensors",
+    ),
+    "lqr-full": lambda: ControllerSpec(
+        "lqr-full",
+        _lazy_class("agents.lqr", "LQRController"),
+        {"observation": "full"},
+        "agents.lqr.LQRController, full state",
+    ),
+}
+
+
+def _load_yaml(path: Path) -> dict[str, Any]:
+    import yaml
+
+    data = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(data, dict):
+        raise BenchmarkError(f"{path} is not a mapping")
+    return data
+
+
+def resolve_model(path: str | Path) -> tuple[Path, Path | None, Path | None]:
+    """(model .zip, observation normaliser or None, config.yml or None) of a run folder or
+    model file. The normaliser is the plain-array ``vecnormalize.npz`` when the folder has one
+    (what :class:`~agents.controllers.SB3Controller` reads, never a pickle), else SB3's
+    ``vecnormalize.pkl``."""
+    from .controllers import NORMALISER_FILE
+
+    p = Path(path)
+    if p.is_dir():
+        model = next((p / f for f in MODEL_FILES if (p / f).is_file()), None)
+        if model is None:
+            raise BenchmarkError(f"run folder {p} holds none of {', '.join(MODEL_FILES)}")
+    elif p.is_file():
+        if p.suffix != ".zip":
+            raise BenchmarkError(f"model file {p} is not a .zip saved by Stable-Baselines3")
+        model = p
+    else:
+        raise BenchmarkError(f"model path {p} does not exist")
+    folder = model.parent
+    vecnorm = next(
+        (f for f in (folder / NORMALISER_FILE, folder / "vecnormalize.pkl") if f.is_file()), None
+    )
+    config = folder / "config.yml"
+    return model, vecnorm, config if config.is_file() else None
+
+
+class _SB3Factory:
+    """Loads the model on first use; the network does not depend on the scenario."""
+
+    def __init__(
+        self,
+        name: str,
+        model: Path,
+        vecnorm: Path | None,
+        algo: str | None,
+        base: str | None = None,
+        residual_scale: float = 1.0,
+        shield: ShieldSpec | None = None,
+    ) -> None:
+        self.name, self.model, self.vecnorm, self.algo = name, model, vecnorm, algo
+        self.base, self.residual_scale, self.shield = base, residual_scale, shield
+        self.controller: SB3Controller | None = None
+
+    def load(self) -> SB3Controller:
+        """The model and its normaliser; BenchmarkError if they cannot be loaded (a benchmark
+        that silently dropped the model would report the baselines alone)."""
+        if self.controller is None:
+            try:
+                self.controller = SB3Controller(self.model, self.vecnorm, self.algo, name=self.name)
+            except ImportError as exc:
+                raise BenchmarkError(
+                    f"controller {self.name!r} needs Stable-Baselines3 "
+                    f"(pip install 'maglev_env[train]'): {exc}"
+                ) from None
+            except Exception as exc:  # whatever a corrupt or foreign zip raises
+                what = f"{self.model}" + (f" with {self.vecnorm.name}" if self.vecnorm else "")
+                raise BenchmarkError(
+                    f"controller {self.name!r}: cannot load {what}: "
+                    f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+                ) from None
+        return self.controller
+
+    def __call__(self, config: TaskConfig) -> Controller:
+        self.load()
+        assert self.controller is not None
+        ctrl: Controller = self.controller
+        if self.base is not None:
+            # The base is built for the scenario (its gains depend on the force limit and layout).
+            base = make_base(self.base, config)
+            ctrl = ResidualController(self.controller, base, self.residual_scale, name=self.name)
+        if self.shield is not None:
+            ctrl = ShieldedController(ctrl, Shield(config, self.shield), name=self.name)
+        return ctrl
+
+
+def sb3_spec(name: str, path: str | Path) -> ControllerSpec:
+    """A saved SB3 model as a controller, in the environment its run was trained with."""
+    model, vecnorm, config = resolve_model(path)
+    env_kwargs: dict[str, Any] = {}
+    algo = None
+    base = None
+    scale = 1.0
+    shield = None
+    if config is not None:
+        cfg = _load_yaml(config)
+        run_kwargs = cfg.get("env_kwargs") or {}
+        env_kwargs = {k: run_kwargs[k] for k in CONTROLLER_ENV_KEYS if k in run_kwargs}
+        algo = cfg.get("algo")
+        base = cfg.get("base")
+        scale = float(cfg.get("residual_scale", 1.0))
+        try:
+            check_residual(base, scale)
+            shield = ShieldSpec.parse(cfg.get("shield"))
+        except (TypeError, ValueError) as exc:
+            raise BenchmarkError(f"{config}: {exc}") from None
+        normalize = cfg.get("normalize")
+        # VecNormalize normalises observations unless told norm_obs: false.
+        if isinstance(normalize, dict) and normalize.get("norm_obs", True) and vecnorm is None:
+            raise BenchmarkError(
+                f"{config} says the observations were normalised (normalize: norm_obs true) "
+                f"but {model.parent} has neither vecnormalize.npz nor vecnormalize.pkl: the "
+                f"model would run on raw observations"
+            )
+    desc = f"{model}" + (f" + {vecnorm.name}" if vecnorm else " (no VecNormalize)")
+    if base is not None:
+        desc += f", residual x{scale:g} on {base}"
+    if shield is not None:
+        desc += f", trained with the {shield.guard} shield (band {shield.band})"
+    factory = _SB3Factory(name, model, vecnorm, algo, base, scale, shield)
+    factory.load()  # now: a model that cannot be loaded is an error, not a missing row
+    return ControllerSpec(name, factory, env_kwargs, desc)
+
+
+def _model_paths(text: str) -> list[str]:
+    """``PATH``, ``PATH1+PATH2+...`` or a glob pattern: the model paths, sorted for a glob."""
+    import glob
+
+    paths: list[str] = []
+    for part in (p.strip() for p in text.split("+")):
+        if not part:
+            raise BenchmarkError(f"empty model path in {text!r}")
+        if any(c in part for c in "*?["):
+            found = sorted(glob.glob(part))
+            if not found:
+                raise BenchmarkError(f"no model path matches {part!r}")
+            paths.extend(found)
+        else:
+            paths.append(part)
+    return paths
+
+
+def seed_specs(name: str, paths: Sequence[str | Path]) -> list[ControllerSpec]:
+    """One spec per training seed of a configuration, named ``NAME/sK`` (K: the run's seed in
+    its config.yml, else its position), grouped under ``name``."""
+    specs = []
+    for k, path in enumerate(paths):
+        _, _, config = resolve_model(path)
+        seed = _load_yaml(config).get("seed", k) if config is not None else k
+        member = sb3_spec(f"{name}/s{seed}", path)
+        member.group = name
+        specs.append(member)
+    env = {repr(sorted(s.env_kwargs.items())) for s in specs}
+    if len(env) > 1:
+        raise BenchmarkError(f"the runs of {name!r} differ in their environment options")
+    return specs
+
+
+SHIELD_SUFFIX = "+shield"
+
+
+def shielded_spec(spec: ControllerSpec, shield: ShieldSpec | None = None) -> ControllerSpec:
+    """``spec`` behind the safety layer (:mod:`maglev_env.control.shield`, default hand-over),
+    named ``NAME+shield``; the shield reads the sensors, so the controller's observation must
+    have them."""
+    shield = shield or ShieldSpec()
+
+    def make(config: TaskConfig) -> Controller:
+        inner = spec.make(config)
+        if isinstance(inner, ShieldedController):
+            raise ControllerUnavailable("it already runs behind a shield")
+        try:
+            guard = Shield(config, shield)
+        except ValueError as exc:
+            raise ControllerUnavailable(f"the shield cannot run: {exc}") from None
+        return ShieldedController(inner, guard, name=spec.name + SHIELD_SUFFIX)
+
+    out = ControllerSpec(
+        spec.name + SHIELD_SUFFIX,
+        make,
+        dict(spec.env_kwargs),
+        f"{spec.description}, behind the {shield.guard} shield (band {shield.band})",
+    )
+    if spec.group is not None:
+        out.group = spec.group + SHIELD_SUFFIX
+    return out
+
+
+def parse_controllers(text: str) -> list[ControllerSpec]:
+    """Controller specs from ``passive,skyhook,lqr,lqr-full,NAME=PATH,...``; a name ending in
+    ``+shield`` (``skyhook+shield``, ``ppo+shield=PATH``) runs that controller behind the
+    safety layer of :mod:`maglev_env.control.shield`."""
+    items = [s.strip() for s in text.split(",") if s.strip()]
+    if not items:
+        raise BenchmarkError("--controllers is empty")
+    specs: list[ControllerSpec] = []
+    for item in items:
+        head = item.split("=", 1)[0].strip()
+        if head.endswith(SHIELD_SUFFIX) and head != SHIELD_SUFFIX:
+            rest = item[len(head) :]
+            for spec in parse_controllers(head[: -len(SHIELD_SUFFIX)] + rest):
+                member = shielded_spec(spec)
+                if any(s.name == member.name for s in specs):
+                    raise BenchmarkError(f"controller {member.name!r} is listed twice")
+                specs.append(member)
+            continue
+        if "=" in item:
+            name, path = (s.strip() for s in item.split("=", 1))
+            if not name or not path:
+                raise BenchmarkError(f"bad controller {item!r}: expected NAME=PATH")
+            if name in BUILTIN:
+                raise BenchmarkError(f"controller name {name!r} is reserved for the built-in one")
+            paths = _model_paths(path)
+            if len(paths) > 1:
+                for member in seed_specs(name, paths):
+                    if any(s.name == member.name for s in specs):
+                        raise BenchmarkError(f"controller {member.name!r} is listed twice")
+                    specs.append(member)
+                continue
+            spec = sb3_spec(name, paths[0])
+        elif item in BUILTIN:
+            spec = BUILTIN[item]()
+        else:
+            raise BenchmarkError(
+                f"unknown controller {item!r}: use {', '.join(BUILTIN)} or NAME=PATH (SB3 model)"
+            )
+        if any(s.name == spec.name for s in specs):
+            raise BenchmarkError(f"controller {spec.name!r} is listed twice")
+        specs.append(spec)
+    return specs

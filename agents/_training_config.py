@@ -20,7 +20,7 @@ import yaml
 
 from maglev_env.control.shield import ShieldSpec
 from maglev_env.envs import ENV_IDS, env_defaults
-from maglev_env.envs.maglev_bridge import _config
+from maglev_env.envs.maglev_bridge import task_config
 
 from .dotted import set_dotted
 from .residual import check_residual
@@ -340,7 +340,7 @@ def _check_env_kwargs(kwargs: dict[str, Any], env_id: str, name: str) -> None:
     if clash:
         raise ValueError(f"{name}: {clash} cannot be set as environment arguments")
     try:
-        _config(_ranges(kwargs), env_defaults(env_id)[0])
+        task_config(_ranges(kwargs), env_defaults(env_id)[0])
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name}: {_one_line(str(exc))}") from None
 

@@ -21,7 +21,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 from maglev_env.bridge import ModalBridge
 from maglev_env.control.pipeline import ActionPipeline
 from maglev_env.envs import MaglevBridgeEnv
-from maglev_env.envs.maglev_bridge import REWARD_TERMS, _check_action, _config
+from maglev_env.envs.maglev_bridge import REWARD_TERMS, check_action, task_config
 from maglev_env.task import SuspensionTask
 
 
@@ -61,7 +61,7 @@ class MaglevSB3VecEnv(VecEnv):
     ) -> None:
         if not (isinstance(num_envs, int) and num_envs >= 1):
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        self.task = SuspensionTask(_config(kwargs, on_bridge), num_envs, bridge)
+        self.task = SuspensionTask(task_config(kwargs, on_bridge), num_envs, bridge)
         self.pipeline = ActionPipeline(self.task.config, base, residual_scale, shield)
         self.residual_scale = self.pipeline.residual_scale
         self.reseed = reseed
@@ -114,7 +114,7 @@ class MaglevSB3VecEnv(VecEnv):
         return self._obs.copy()
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = _check_action(actions, (self.num_envs, self.task.n_actions))
+        self._actions = check_action(actions, (self.num_envs, self.task.n_actions))
 
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:

@@ -177,8 +177,8 @@ class CoupledSystem:
                 self.rail_offset[None, :, None] * bridge.torsional.T[:, None, :]
             )
             lat = np.broadcast_to(bridge.lateral.T[:, None, :], vert.shape)
-            self._contact_table = np.ascontiguousarray(np.stack([vert, lat], axis=2))
-            self._grid_scale = (bridge.vertical.shape[1] - 1) / bridge.length_m
+            self.contact_table = np.ascontiguousarray(np.stack([vert, lat], axis=2))
+            self.grid_scale = (bridge.vertical.shape[1] - 1) / bridge.length_m
             self._contact_index = np.arange(ref.n_contacts)
         self.E = ref.primary_map  # (2nc, nv), shared by the batch
         self.eye_p = np.eye(npr)
@@ -262,9 +262,9 @@ class CoupledSystem:
         x = np.asarray(x_vehicle, dtype=float)
         if self.bridge is None:
             return np.zeros((*x.shape, self.n_primary, 0))
-        table = self._contact_table
+        table = self.contact_table
         n_grid = table.shape[0]
-        s = (x[..., None] + self.contact_x) * self._grid_scale
+        s = (x[..., None] + self.contact_x) * self.grid_scale
         on = (s >= 0.0) & (s <= n_grid - 1)
         s = np.clip(s, 0.0, n_grid - 1)
         i0 = np.minimum(s.astype(np.intp), n_grid - 2)

@@ -20,7 +20,9 @@ from ..task import REWARD_NAMES, SuspensionTask, TaskConfig
 REWARD_TERMS = REWARD_NAMES  # the reward terms reported in info (their sum is the reward)
 
 
-def _config(kwargs: dict[str, Any], on_bridge: bool) -> TaskConfig:
+def task_config(kwargs: dict[str, Any], on_bridge: bool) -> TaskConfig:
+    """The TaskConfig of the environment arguments ``kwargs`` (ValueError naming an unknown
+    argument); every environment class builds its task from it."""
     known = set(TaskConfig.__dataclass_fields__) - {"on_bridge"}
     unknown = set(kwargs) - known
     if unknown:
@@ -28,7 +30,9 @@ def _config(kwargs: dict[str, Any], on_bridge: bool) -> TaskConfig:
     return TaskConfig(on_bridge=on_bridge, **kwargs)
 
 
-def _check_action(action: Any, shape: tuple[int, ...]) -> FloatArray:
+def check_action(action: Any, shape: tuple[int, ...]) -> FloatArray:
+    """``action`` as float64 of ``shape``; ValueError for a wrong shape, dtype or a NaN or
+    infinite entry (finite entries outside [-1, 1] are clipped later, by the task)."""
     a = np.asarray(action)
     # Integers and reals only: a complex action would lose its imaginary part in the cast,
     # strings would be parsed, booleans read as 0 and 1.
@@ -238,7 +242,7 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
                 f"got {render_mode!r}"
             )
         self.render_mode = render_mode
-        self.task = SuspensionTask(_config(kwargs, on_bridge), 1, bridge)
+        self.task = SuspensionTask(task_config(kwargs, on_bridge), 1, bridge)
         fps = 1.0 / self.task.config.control_dt
         self.metadata = {**self.metadata, "render_fps": round(fps) if fps.is_integer() else fps}
         self.pipeline = ActionPipeline(self.task.config, base, residual_scale, shield)
@@ -278,7 +282,7 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (and after an episode ends)")
-        a = _check_action(action, self._action_shape)
+        a = check_action(action, self._action_shape)
         if self.pipeline.reads_obs:
             a = self.pipeline(self._last_obs, a)
         obs, terms, terminated, truncated, gap_max = self._step_task(a[None, :])
@@ -384,7 +388,7 @@ class MaglevBridgeVectorEnv(VectorEnv):
             )
         self.num_envs = num_envs
         self.max_episode_steps = max_episode_steps
-        self.task = SuspensionTask(_config(kwargs, on_bridge), num_envs, bridge)
+        self.task = SuspensionTask(task_config(kwargs, on_bridge), num_envs, bridge)
         self.pipeline = ActionPipeline(self.task.config, base, residual_scale, shield)
         self.base_name = base
         self.residual_scale = self.pipeline.residual_scale
@@ -456,7 +460,7 @@ class MaglevBridgeVectorEnv(VectorEnv):
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self.rngs:
             raise RuntimeError("call reset() before step()")
-        a = _check_action(actions, (self.num_envs, self.task.n_actions))
+        a = check_action(actions, (self.num_envs, self.task.n_actions))
         if self.pipeline.reads_obs:
             a = self.pipeline(self._last_obs, a)
         active = ~self._prev_done

@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 HEADING = "### The pretrained policy in plain Stable-Baselines3"
 RUN = "agents/pretrained/ppo_bridge_seed0"
 

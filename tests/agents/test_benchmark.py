@@ -37,7 +37,7 @@ from maglev_env.params import PaperBridgeParams
 from maglev_env.simulate import SimulationConfig
 from maglev_env.vehicle import HEAVE, SWAY
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SHORT = SimulationConfig(
     approach_m=10.0, exit_m=10.0, bridge=PaperBridgeParams(side_span_m=10.0, main_span_m=20.0)
 )

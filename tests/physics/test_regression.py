@@ -11,7 +11,7 @@
   episode (terminated / truncated), the sum of each observation and every 25th observation.
 
 Regenerate it (only when a change of the results is intended) with
-``python tests/test_regression.py``.
+``python tests/physics/test_regression.py``.
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ import maglev_env  # noqa: F401  (registers the environments the zoo makes)
 from agents.training import HYPERPARAMS_DIR, TrainArgs, resolve
 from maglev_env.envs import ENV_IDS
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _zoo_algos() -> list[str]:

@@ -373,9 +373,9 @@ def test_sb3_controller_runs_the_other_off_policy_models(
     import subprocess
     import sys
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     code = (
-        "import sys; from tests.test_controllers import _check_off_policy_model as check; "
+        "import sys; from tests.agents.test_controllers import _check_off_policy_model as check; "
         "check(*sys.argv[1:])"
     )
     child = subprocess.run(

@@ -19,7 +19,7 @@ pytest.importorskip("yaml")
 
 from agents import sweep as sw
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 # The sweep is under test, not the physics: the numpy path compiles nothing, so four processes
 # starting at once never compile the kernels side by side.
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1", "MAGLEV_ENV_NO_NUMBA": "1"}

@@ -26,7 +26,7 @@ from agents.training import TrainingInterrupted, _Signals
 from maglev_env.fileio import MARKER, read_marker, write_marker
 from train import main as train_main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SHORT = ["--total-timesteps", "300", "--n-envs", "2", "--no-benchmark", "--no-progress"]
 
 

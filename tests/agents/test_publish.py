@@ -92,7 +92,7 @@ def test_publish_overwrite_replaces_only_a_published_folder(
     assert _snapshot(tmp_path) == before
 
 
-PRETRAINED = Path(__file__).resolve().parents[1] / "agents" / "pretrained"
+PRETRAINED = Path(__file__).resolve().parents[2] / "agents" / "pretrained"
 
 
 @pytest.mark.parametrize("folder", sorted(p.name for p in PRETRAINED.iterdir() if p.is_dir()))

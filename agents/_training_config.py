@@ -22,6 +22,7 @@ from maglev_env.control.shield import ShieldSpec
 from maglev_env.envs import ENV_IDS, env_defaults
 from maglev_env.envs.maglev_bridge import task_config
 
+from .balance import check_balance
 from .dotted import set_dotted
 from .residual import check_residual
 
@@ -45,6 +46,7 @@ RUN_KEYS = (
     "base",
     "residual_scale",
     "shield",
+    "balance_wind_bin_ms",
     "stages",
 )
 # The rl-baselines3-zoo's names of run keys: an entry may use either (not both), and is read
@@ -426,6 +428,7 @@ def resolve(args: TrainArgs) -> dict[str, Any]:
         "base": base,
         "residual_scale": residual_scale,
         "shield": None if shield is None else shield.to_dict(),
+        "balance_wind_bin_ms": check_balance(run.get("balance_wind_bin_ms"), source),
         "hyperparams": hp,
         "hyperparams_file": _shown(hp_path),
         "set": _plain(args.overrides),

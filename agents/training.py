@@ -159,11 +159,15 @@ def make_vec_env(
     base: str | None = None,
     residual_scale: float = 1.0,
     shield: Any = None,
+    balance_wind_bin_ms: float | None = None,
 ):
-    """MaglevSB3VecEnv -> VecMonitor -> VecNormalize (if ``normalize``).
+    """MaglevSB3VecEnv -> VecMonitor -> VecWindBalance (if ``balance_wind_bin_ms`` and
+    ``training``) -> VecNormalize (if ``normalize``).
 
     ``base``: the agent learns a residual on this controller (agents.residual); ``shield``:
-    the safety layer (maglev_env.control.shield) between the agent and the vehicle.
+    the safety layer (maglev_env.control.shield) between the agent and the vehicle;
+    ``balance_wind_bin_ms``: the training reward weighs every wind-speed bin alike
+    (agents.balance).
     """
     from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
@@ -179,6 +183,10 @@ def make_vec_env(
     )
     venv.seed(seed)
     venv = VecMonitor(venv)
+    if balance_wind_bin_ms is not None:
+        from .balance import VecWindBalance
+
+        venv = VecWindBalance(venv, balance_wind_bin_ms, active=training)
     if normalize:
         venv = VecNormalize(venv, training=training, **normalize)
     return venv
@@ -433,6 +441,7 @@ def train(args: TrainArgs) -> Path:
             cfg["seed"],
             cfg["normalize"],
             **residual,
+            balance_wind_bin_ms=cfg.get("balance_wind_bin_ms"),
         )
         eval_env = None
         try:
@@ -444,6 +453,7 @@ def train(args: TrainArgs) -> Path:
                 cfg["normalize"],
                 training=False,
                 **residual,
+                balance_wind_bin_ms=cfg.get("balance_wind_bin_ms"),
             )
             if cfg["normalize"]:
                 eval_env.norm_reward = False
@@ -637,7 +647,13 @@ def _pipeline_kwargs(cfg: dict[str, Any]) -> dict[str, Any]:
 def _stage_env(cfg: dict[str, Any], env_kwargs: dict[str, Any]) -> Any:
     residual = _pipeline_kwargs(cfg)
     return make_vec_env(
-        cfg["env_id"], env_kwargs, cfg["n_envs"], cfg["seed"], cfg["normalize"], **residual
+        cfg["env_id"],
+        env_kwargs,
+        cfg["n_envs"],
+        cfg["seed"],
+        cfg["normalize"],
+        **residual,
+        balance_wind_bin_ms=cfg.get("balance_wind_bin_ms"),
     )
 
 

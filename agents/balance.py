@@ -81,12 +81,11 @@ class VecWindBalance(VecEnvWrapper):
         obs, rewards, dones, infos = self.venv.step_wait()
         if not self.active:
             return obs, rewards, dones, infos
-        bins = self._bins  # the bins of the episodes this step belongs to
-        out = np.empty_like(rewards)
-        for i, b in enumerate(bins.tolist()):
+        bins = self._bins.tolist()  # the bins of the episodes this step belongs to
+        for i, b in enumerate(bins):
             self.sum_sq[b] = self.sum_sq.get(b, 0.0) + float(rewards[i]) ** 2
             self.count[b] = self.count.get(b, 0) + 1
-            out[i] = rewards[i] / self.scale(b)
+        out = rewards / np.array([self.scale(b) for b in bins], dtype=rewards.dtype)
         if dones.any():
             self._bins = self._wind_bins()  # the members that ended have started a new one
         return obs, out, dones, infos

@@ -199,6 +199,7 @@ def test_overwrite_checks_every_argument_before_touching_the_run(
         ("MaglevBridge-v1: {base: skyhok}\n", "skyhok"),
         ("MaglevBridge-v1: {shield: {band: [0.9, 0.2]}}\n", "shield: shield band must be"),
         ("MaglevBridge-v1: {env_kwargs: {shield: lqg}}\n", "['shield'] cannot be set as env"),
+        ("MaglevBridge-v1: {balance_wind_bin_ms: 0}\n", "balance_wind_bin_ms must be null"),
         *(
             (f"MaglevBridge-v1: {{total_timesteps: 300, stages: {stages}}}\n", needle)
             for stages, needle in [

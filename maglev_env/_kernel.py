@@ -396,6 +396,7 @@ PHYSICS = Layout(
     (
         # Constants of the engine (CrossingEngine.kernel_constants).
         Field("use_rate", INTS, (), I8),  # 1: the EMS damps the irregularity rate too
+        Field("use_conv", INTS, (), I8),  # 1: and the convective rail rate (coupled module)
         Field("rails", INTS, ("nc",), I8),  # rail under each magnet: 0 left, 1 right
         Field("coef", CONSTS, (8,)),  # Newmark a0 .. a7
         Field("dt", CONSTS),
@@ -403,6 +404,7 @@ PHYSICS = Layout(
         Field("contact_x", CONSTS, ("nc",)),
         Field("table", CONSTS, ("n_grid", "nc", 2, "n")),  # contact shapes on the bridge grid
         Field("grid_scale", CONSTS),  # table rows per metre
+        Field("slope_table", CONSTS, ("n_grid", "nc", 2, "n")),  # dPhi/dx (use_conv), 1/m
         Field("wind_dt", CONSTS),
         Field("yaw_deg", CONSTS, ("ny",)),
         Field("yaw_coeff", CONSTS, ("ny", 4)),
@@ -543,6 +545,7 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
     """
     a0, a1, a2, a3, a4, a5, a6, a7 = unpack(pk, "coef")
     dt, x_start, use_rate = unpack(pk, "dt"), unpack(pk, "x_start"), unpack(pk, "use_rate") != 0
+    use_conv, slope = unpack(pk, "use_conv") != 0, unpack(pk, "slope_table")
     contact_x, rails = unpack(pk, "contact_x"), unpack(pk, "rails")
     table, grid_scale = unpack(pk, "table"), unpack(pk, "grid_scale")
     rough_vals, rough_slopes = unpack(pk, "rough_vals"), unpack(pk, "rough_slopes")
@@ -576,26 +579,16 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
     nt = wind_u.shape[1]
     ny = yaw_deg.shape[0]
     phi = np.zeros((npr, n))
-    irr = np.zeros(npr)
-    rate = np.zeros(npr)
-    sv = np.zeros(npr)
-    f = np.zeros(n_dof)
-    fa = np.zeros(4)
-    y = np.zeros(n_dof)
-    z = np.zeros(n_dof)
-    gy = np.zeros(npr)
-    rhs_v = np.zeros(nv)
-    u_new = np.zeros(n_dof)
-    rhs_g = np.zeros(n)
-    yl = np.zeros(n)
-    phi_l = np.zeros((npr, n))
-    wphi = np.zeros((npr, n))
-    s_mat = np.zeros((n, n))
-    q = np.zeros((npr, npr))
-    cap = np.zeros((npr, npr))
-    rhs_s = np.zeros(npr)
-    tmp = np.zeros(npr)
-    phix = np.zeros(npr)
+    irr, rate, sv, gy = np.zeros(npr), np.zeros(npr), np.zeros(npr), np.zeros(npr)
+    f, y, z, u_new = np.zeros(n_dof), np.zeros(n_dof), np.zeros(n_dof), np.zeros(n_dof)
+    fa, rhs_v, rhs_g, yl = np.zeros(4), np.zeros(nv), np.zeros(n), np.zeros(n)
+    phi_l, wphi, s_mat = np.zeros((npr, n)), np.zeros((npr, n)), np.zeros((n, n))
+    q, cap = np.zeros((npr, npr)), np.zeros((npr, npr))
+    rhs_s, tmp, phix = np.zeros(npr), np.zeros(npr), np.zeros(npr)
+    # Convective rail rate Phi_t = V dPhi/dx and Psi = Phi + diag(c_p / D) Phi_t of the Schur /
+    # Woodbury solve (coupled module docstring); without it Psi is Phi itself.
+    phr, psi_buf, psi_l_buf = np.zeros((npr, n)), np.zeros((npr, n)), np.zeros((npr, n))
+    psi, psi_l = (psi_buf, psi_l_buf) if use_conv else (phi, phi_l)
     for b in range(b_lo, b_hi):
         for _ in range(n_sub):
             tn = t[b] + dt
@@ -612,10 +605,14 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                                 phi[r * nc + j, i] = (
                                     table[i0, j, r, i] * (1.0 - w) + table[i0 + 1, j, r, i] * w
                                 )
+                                if use_conv:
+                                    phr[r * nc + j, i] = speed[b] * (
+                                        slope[i0, j, r, i] * (1.0 - w) + slope[i0 + 1, j, r, i] * w
+                                    )
                     else:
                         for r in range(2):
                             for i in range(n):
-                                phi[r * nc + j, i] = 0.0
+                                phi[r * nc + j, i] = phr[r * nc + j, i] = 0.0
                 # Roughness (Eq. 11) under magnet j on the member's grid.
                 s = (x + contact_x[j] - rough_x0) / rough_dx
                 s = min(max(s, 0.0), nx - 1.0)
@@ -660,6 +657,11 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                     acc += aero_map[m, c] * fa[c]
                 f[n + m] = acc
             # Newmark step (CoupledSystem.step).
+            if use_conv:
+                for k in range(npr):
+                    ratio = cp[b, k] / (kp[b, k] + a1 * cp[b, k])
+                    for i in range(n):
+                        psi[k, i] = phi[k, i] + ratio * phr[k, i]
             for i in range(n_dof):
                 y[i] = a1 * u[b, i] + a4 * v[b, i] + a5 * a[b, i]
                 z[i] = a0 * u[b, i] + a2 * v[b, i] + a3 * a[b, i]
@@ -696,7 +698,7 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                     for j in range(n):
                         acc = 0.0
                         for kk in range(npr):
-                            acc += wm[b, k, kk] * phi[kk, j]
+                            acc += wm[b, k, kk] * psi[kk, j]
                         wphi[k, j] = acc
                 for i in range(n):
                     for j in range(n):
@@ -711,16 +713,17 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                 for k in range(npr):
                     for i in range(n):
                         phi_l[k, i] = phi[k, i] / lam[b, i]
+                        psi_l[k, i] = psi[k, i] / lam[b, i]
                 for k in range(npr):
                     for kk in range(npr):
                         acc = 0.0
                         for i in range(n):
-                            acc += phi_l[k, i] * phi[kk, i]
+                            acc += psi_l[k, i] * phi[kk, i]
                         q[k, kk] = acc
                 for k in range(npr):
                     acc = 0.0
                     for i in range(n):
-                        acc += phi[k, i] * yl[i]
+                        acc += psi[k, i] * yl[i]
                     rhs_s[k] = acc
                     for kk in range(npr):
                         acc2 = 1.0 if k == kk else 0.0
@@ -742,7 +745,7 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                 for k in range(npr):
                     acc = 0.0
                     for i in range(n):
-                        acc += phi[k, i] * u_new[i]
+                        acc += psi[k, i] * u_new[i]
                     phix[k] = acc
             for m in range(nv):
                 acc = 0.0
@@ -773,7 +776,7 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                 rel_v += e_map[k, m] * v[b, n + m]
             for i in range(n):
                 rel -= phi[k, i] * u[b, i]
-                rel_v -= phi[k, i] * v[b, i]
+                rel_v -= phi[k, i] * v[b, i] + phr[k, i] * u[b, i]
             out_gap[b, k] = irr[k] - rel
             out_gap_rate[b, k] = rate[k] - rel_v
 
@@ -812,17 +815,11 @@ def run_recorded(n_steps, *pk):  # pragma: no cover - compiled
     """
     physics = pk[:N_PHYSICS]
     u, v, a = unpack(pk, "u"), unpack(pk, "v"), unpack(pk, "a")
-    out_gap, out_irr, out_wind = (
-        unpack(pk, "out_gap"),
-        unpack(pk, "out_irr"),
-        unpack(pk, "out_wind"),
-    )
+    out_gap, out_irr = unpack(pk, "out_gap"), unpack(pk, "out_irr")
+    out_wind = unpack(pk, "out_wind")
     rec_u, rec_v, rec_a = unpack(pk, "rec_u"), unpack(pk, "rec_v"), unpack(pk, "rec_a")
-    rec_gap, rec_irr, rec_wind = (
-        unpack(pk, "rec_gap"),
-        unpack(pk, "rec_irr"),
-        unpack(pk, "rec_wind"),
-    )
+    rec_gap, rec_irr = unpack(pk, "rec_gap"), unpack(pk, "rec_irr")
+    rec_wind = unpack(pk, "rec_wind")
     for k in range(n_steps):
         _advance_range(0, 1, 1, physics)
         rec_u[k] = u[0]

@@ -29,6 +29,18 @@ S = Lambda + Phi^T Wm Phi with Lambda diagonal and Wm = D - D E A_vv^-1 E^T D co
 solved by the Woodbury identity with one 2 n_c x 2 n_c solve. Nothing is factorised per step,
 the cost is linear in n, and every array carries a leading batch axis so many independent
 vehicles step together.
+
+Convective rail rate (``include_convective_rate``, off by default as in Appendix B). The rail
+under magnet j moves as Phi_j(x_j(t)) q(t) with x_j' = V, so its velocity is
+Phi q' + Phi_t q with Phi_t = V dPhi/dx (the chain rule; Appendix B keeps Phi q' only). With the
+option the primary dampers act on the full relative velocity G X' + H X, H = [-Phi_t | 0], which
+adds the non-symmetric stiffness-like term G^T diag(c_p) H to K(t). dPhi/dx comes from
+:attr:`CoupledSystem.slope_table`: central differences of the sampled contact shapes along the
+grid (one-sided at its ends), interpolated linearly like the shapes. The term is implicit in
+the Newmark step: A = A0 + G^T D G + G^T diag(c_p) H keeps the vehicle block A_vv and turns
+the bridge system into S = Lambda + Phi^T Wm Psi with Psi = Phi + diag(c_p / D) Phi_t (the Schur
+complement of that A), still solved by Woodbury: (I + Psi Lambda^-1 Phi^T Wm) s = Psi y_l,
+x_g = y_l - Lambda^-1 Phi^T Wm s, and the vehicle x_v = A_vv^-1 rhs_v + A_vv^-1 E^T D Psi x_g.
 """
 
 from __future__ import annotations
@@ -119,6 +131,8 @@ class CoupledSystem:
         added_damping_ratio: extra modal damping per mode, (n,) or (batch, n) (e.g. aerodynamic,
             Eq. 5), added to the structural damping ratios.
         include_irregularity_rate: damp the irregularity rate in the EMS (see module docstring).
+        include_convective_rate: the EMS dampers see the convective rail rate Phi_t q too (see
+            module docstring; builds :attr:`slope_table`).
         batch_size: number of members when a single vehicle model is given.
     """
 
@@ -143,6 +157,7 @@ class CoupledSystem:
         track_eccentricity_m: float = 3.5,
         added_damping_ratio: FloatArray | None = None,
         include_irregularity_rate: bool = False,
+        include_convective_rate: bool = False,
         batch_size: int = 1,
     ) -> None:
         models = [vehicles] * batch_size if isinstance(vehicles, VehicleModel) else list(vehicles)
@@ -162,6 +177,7 @@ class CoupledSystem:
         self.batch = len(models)
         self.coef = NewmarkCoefficients(dt)
         self.include_irregularity_rate = include_irregularity_rate
+        self.include_convective_rate = include_convective_rate
         self.n_bridge = 0 if bridge is None else bridge.n_modes
         self.n_vehicle = ref.n_dof
         self.n_dof = self.n_bridge + self.n_vehicle
@@ -180,6 +196,11 @@ class CoupledSystem:
             self.contact_table = np.ascontiguousarray(np.stack([vert, lat], axis=2))
             self.grid_scale = (bridge.vertical.shape[1] - 1) / bridge.length_m
             self._contact_index = np.arange(ref.n_contacts)
+        # dPhi/dx on the same grid (1/m per unit q): central differences of the sampled shapes,
+        # one-sided at the ends (the chain rule term of the rail velocity, module docstring).
+        self.slope_table: FloatArray | None = None
+        if bridge is not None and include_convective_rate:
+            self.slope_table = np.gradient(self.contact_table, axis=0) * self.grid_scale
         self.E = ref.primary_map  # (2nc, nv), shared by the batch
         self.eye_p = np.eye(npr)
         self.stiff_v = np.zeros((b, nv, nv))
@@ -259,10 +280,20 @@ class CoupledSystem:
 
     def contact_shapes(self, x_vehicle: FloatArray) -> FloatArray:
         """Phi at vehicle positions ``x_vehicle`` (batch,) or (steps, batch): (..., 2nc, n)."""
+        return self._gather(self.contact_table if self.bridge is not None else None, x_vehicle)
+
+    def contact_slopes(self, x_vehicle: FloatArray) -> FloatArray:
+        """dPhi/dx at vehicle positions ``x_vehicle`` (..., 2nc, n) in 1/m per unit q, from
+        :attr:`slope_table` (needs ``include_convective_rate``); zero off the bridge."""
+        if self.bridge is not None and self.slope_table is None:
+            raise ValueError("contact_slopes needs include_convective_rate=True")
+        return self._gather(self.slope_table, x_vehicle)
+
+    def _gather(self, table: FloatArray | None, x_vehicle: FloatArray) -> FloatArray:
+        """Rows of ``table`` (n_grid, nc, 2, n) at the magnets, linear between grid points."""
         x = np.asarray(x_vehicle, dtype=float)
-        if self.bridge is None:
+        if table is None:
             return np.zeros((*x.shape, self.n_primary, 0))
-        table = self.contact_table
         n_grid = table.shape[0]
         s = (x[..., None] + self.contact_x) * self.grid_scale
         on = (s >= 0.0) & (s <= n_grid - 1)
@@ -317,9 +348,11 @@ class CoupledSystem:
     # -- dense matrices (static solution, verification) -----------------------------------------
 
     def matrices(
-        self, phi: FloatArray, member: int = 0
+        self, phi: FloatArray, member: int = 0, phi_rate: FloatArray | None = None
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Dense (M, C, K) of Eq. 10 for one batch member with contact shapes phi (2nc, n)."""
+        """Dense (M, C, K) of Eq. 10 for one batch member with contact shapes phi (2nc, n);
+        with ``phi_rate`` (Phi_t = V dPhi/dx, (2nc, n)) K gains G^T diag(c_p) H (module
+        docstring)."""
         n, nv = self.n_bridge, self.n_vehicle
         g = np.hstack([-phi, self.E])
         mass = np.zeros((self.n_dof, self.n_dof))
@@ -331,6 +364,9 @@ class CoupledSystem:
         stiff[:n, :n] += np.diag(self.omega2[member])
         damp[n:, n:] += self.damp_v[member]
         stiff[n:, n:] += self.stiff_v[member]
+        if phi_rate is not None and n:
+            # Convective rail rate: G^T diag(c_p) H, H = [-Phi_t | 0] (chain rule, docstring).
+            stiff[:, :n] -= g.T @ (self.cp[member][:, None] * phi_rate)
         assert mass.shape == (n + nv, n + nv)
         return mass, damp, stiff
 
@@ -344,9 +380,12 @@ class CoupledSystem:
         state.a = self.acceleration(state, phi, force)
         return state
 
-    def static_displacement(self, phi: FloatArray, force: FloatArray, member: int) -> FloatArray:
-        """Solution of K X = F for one member (phi (2nc, n), force (n_dof,))."""
-        _, _, k = self.matrices(phi, member)
+    def static_displacement(
+        self, phi: FloatArray, force: FloatArray, member: int, phi_rate: FloatArray | None = None
+    ) -> FloatArray:
+        """Solution of K X = F for one member (phi (2nc, n), force (n_dof,), K as
+        :meth:`matrices` with ``phi_rate``)."""
+        _, _, k = self.matrices(phi, member, phi_rate)
         return np.asarray(np.linalg.solve(k, force), dtype=np.float64)
 
     def acceleration(self, state: CoupledState, phi: FloatArray, force: FloatArray) -> FloatArray:
@@ -359,13 +398,21 @@ class CoupledSystem:
 
     # -- time step ------------------------------------------------------------------------------
 
-    def step(self, state: CoupledState, phi_next: FloatArray, force_next: FloatArray) -> None:
+    def step(
+        self,
+        state: CoupledState,
+        phi_next: FloatArray,
+        force_next: FloatArray,
+        phi_rate: FloatArray | None = None,
+    ) -> None:
         """Advance ``state`` in place by one Newmark step to t_n+1.
 
         Args:
             state: the batch state at t_n.
             phi_next: contact shapes at t_n+1 (batch, 2nc, n).
             force_next: F(t_n+1) from :meth:`external_force` (batch, n_dof).
+            phi_rate: Phi_t = V dPhi/dx at t_n+1 (batch, 2nc, n) for the convective rail rate,
+                implicit in the step (module docstring); None: Appendix B without it.
         """
         c = self.coef
         n = self.n_bridge
@@ -389,11 +436,16 @@ class CoupledSystem:
             # Woodbury: (Lambda + Phi^T Wm Phi)^-1 without inverting Wm.
             yl = rhs_g / self.lam
             phi_l = phi_next / self.lam[:, None, :]
-            cap = self.eye_p + (phi_l @ phi_next.transpose(0, 2, 1)) @ self.wm
-            s = np.linalg.solve(cap, _mv(phi_next, yl)[..., None])[..., 0]
+            psi, psi_l = phi_next, phi_l
+            if phi_rate is not None:
+                # S = Lambda + Phi^T Wm Psi, Psi = Phi + diag(c_p / D) Phi_t (module docstring).
+                psi = phi_next + (self.cp / (self.kp + c.a1 * self.cp))[..., None] * phi_rate
+                psi_l = psi / self.lam[:, None, :]
+            cap = self.eye_p + (psi_l @ phi_next.transpose(0, 2, 1)) @ self.wm
+            s = np.linalg.solve(cap, _mv(psi, yl)[..., None])[..., 0]
             xg = yl - _mtv(phi_l, _mv(self.wm, s))
             u_new[:, :n] = xg
-            u_new[:, n:] = _mv(self.a_vv_inv, rhs_v) + _mv(self.pt, _mv(phi_next, xg))
+            u_new[:, n:] = _mv(self.a_vv_inv, rhs_v) + _mv(self.pt, _mv(psi, xg))
         else:
             u_new[:, n:] = _mv(self.a_vv_inv, rhs_v)
         a_new = c.a0 * (u_new - u) - c.a2 * v - c.a3 * a

@@ -122,6 +122,7 @@ class CrossingEngine:
             cfg.dt_s,
             track_eccentricity_m=cfg.deck.track_eccentricity_m,
             include_irregularity_rate=cfg.include_irregularity_rate,
+            include_convective_rate=cfg.include_convective_rate,
             batch_size=batch_size,
         )
         self.air_density = cfg.wind.air_density_kg_m3
@@ -273,7 +274,8 @@ class CrossingEngine:
         inp = self.inputs(members, np.zeros(1))
         force = self.force(inp, members)
         phi = inp["phi"][0]
-        u0 = self.system.static_displacement(phi, force[0], i)
+        phi_rate = inp["phi_rate"][0] if "phi_rate" in inp else None
+        u0 = self.system.static_displacement(phi, force[0], i, phi_rate)
         self.state.u[i] = u0
         self.state.v[i] = 0.0
         self.state.a[i] = 0.0
@@ -344,7 +346,9 @@ class CrossingEngine:
 
         Returns contact shapes ``phi`` (k, 2nc, n), ``irregularity`` and ``irregularity_rate``
         (k, 2nc), ``f_vehicle`` (k, n_vehicle), ``f_bridge`` (k, n) or None, ``wind_u`` (k,)
-        and ``x`` (k,). A member is free to appear several times (one row per time).
+        and ``x`` (k,), and with ``include_convective_rate`` ``phi_rate`` (k, 2nc, n), the
+        convective rate V dPhi/dx of the contact shapes. A member is free to appear several
+        times (one row per time).
         """
         assert self.rough_values is not None and self.rough_slopes is not None
         sysm = self.system
@@ -381,7 +385,7 @@ class CrossingEngine:
         if self.bridge is not None:
             fb = self.bridge_force
             f_bridge = fb[members, i0] * (1.0 - wt)[:, None] + fb[members, i0 + 1] * wt[:, None]
-        return {
+        out = {
             "x": x,
             "phi": phi,
             "irregularity": irr,
@@ -390,6 +394,10 @@ class CrossingEngine:
             "f_bridge": f_bridge,
             "wind_u": u,
         }
+        if sysm.include_convective_rate:
+            # d/dt Phi(x_j(t)) = V dPhi/dx (chain rule; coupled module docstring).
+            out["phi_rate"] = speed[:, None, None] * sysm.contact_slopes(x)
+        return out
 
     def force(
         self, inp: dict[str, FloatArray], members: IndexArray, control: FloatArray | None = None
@@ -432,7 +440,7 @@ class CrossingEngine:
         """
         members = np.arange(self.batch)
         force = self.force(inp, members, control)
-        self.system.step(self.state, inp["phi"], force)
+        self.system.step(self.state, inp["phi"], force, inp.get("phi_rate"))
         self.t = self.t + self.dt
         self.steps += 1
 
@@ -476,15 +484,21 @@ class CrossingEngine:
         sysm = self.system
         n = sysm.n_bridge
         c = sysm.coef
+        table = sysm.contact_table if n else np.zeros((2, self.n_contacts, 2, 0))
         return {
             "use_rate": int(sysm.include_irregularity_rate),
+            "use_conv": int(sysm.slope_table is not None),
             "rails": self.rails,
             "coef": [c.a0, c.a1, c.a2, c.a3, c.a4, c.a5, c.a6, c.a7],
             "dt": self.dt,
             "x_start": self.x_start,
             "contact_x": self.contact_x,
-            "table": sysm.contact_table if n else np.zeros((2, self.n_contacts, 2, 0)),
+            "table": table,
             "grid_scale": sysm.grid_scale if n else 0.0,
+            # dPhi/dx, read only with use_conv (zeros of the table's shape otherwise).
+            "slope_table": sysm.slope_table
+            if sysm.slope_table is not None
+            else np.zeros_like(table),
             "wind_dt": self.wind_dt,
             "yaw_deg": self.aero.yaw_deg,
             "yaw_coeff": self.aero.coeff,
@@ -527,13 +541,16 @@ class CrossingEngine:
         members): guideway motion + irregularity - magnet motion, (k, 2nc) in m and m/s.
 
         Vertical rows: gap minus nominal gap; lateral rows: guideway minus magnet lateral
-        displacement (the lateral irregularity is zero).
+        displacement (the lateral irregularity is zero). With ``phi_rate`` in ``inp`` the
+        guideway velocity includes the convective rate Phi_t q (coupled module docstring).
         """
         st = self.state
         u = st.u if members is None else st.u[members]
         v = st.v if members is None else st.v[members]
         rel = self.system.relative(u, inp["phi"])
         rel_v = self.system.relative(v, inp["phi"])
+        if "phi_rate" in inp:
+            rel_v -= (inp["phi_rate"] @ u[:, : self.system.n_bridge, None])[..., 0]
         return inp["irregularity"] - rel, inp["irregularity_rate"] - rel_v
 
     def static_wind_q(self) -> FloatArray:

@@ -84,6 +84,12 @@ class SimulationConfig:
         exit_m: rigid-ground run-out after the bridge (m).
         include_irregularity_rate: EMS damping acts on the irregularity rate too (the paper's
             Eq. 4c does not: default False).
+        include_convective_rate: EMS damping acts on the convective rail rate V dPhi/dx q too,
+            the chain-rule part of the guideway velocity under a magnet moving at V (m/s)
+            along mode shapes Phi (1/m per unit modal coordinate). Default False as the
+            paper's Appendix B, whose C(t) and K(t) keep Phi q' only; True adds the
+            non-symmetric stiffness term G^T diag(c_p) [-V dPhi/dx | 0] to K(t), solved
+            implicitly (:mod:`maglev_env.coupled`).
         min_steps_per_period: accuracy guard for dt (Newmark period error (w dt)^2/12: 3.3 % at
             10 steps per period).
         max_steps: most physics steps of one crossing (route length / speed / dt_s), checked
@@ -97,6 +103,7 @@ class SimulationConfig:
     approach_m: float = 100.0
     exit_m: float = 100.0
     include_irregularity_rate: bool = False
+    include_convective_rate: bool = False
     min_steps_per_period: int = 10
     max_steps: int = 2_000_000
     vehicle: VehicleParams = field(default_factory=VehicleParams)

@@ -1,5 +1,5 @@
 algo: ppo
-env_id: MaglevBridge-v0
+env_id: MaglevBridge-v1
 seed: 0
 n_envs: 8
 total_timesteps: 3000000
@@ -10,13 +10,10 @@ env_kwargs:
   wind_speed:
   - 10.0
   - 25.0
-  w_gap: 0.1
-  w_effort: 0.005
 eval_env_kwargs:
   speed_kmh: 100.0
   wind_speed: 20.0
-  w_gap: 0.1
-  w_effort: 0.005
+stages: []
 normalize:
   norm_obs: true
   norm_reward: true
@@ -28,6 +25,8 @@ checkpoint_freq: 200000
 action_noise: null
 base: skyhook
 residual_scale: 1.0
+shield: null
+balance_wind_bin_ms: null
 hyperparams:
   policy: MlpPolicy
   n_steps: 512
@@ -48,9 +47,11 @@ hyperparams:
       vf:
       - 128
       - 128
-hyperparams_file: /work/main/agents/hyperparams/ppo.yml
-command: train.py --seed 0 --out runs/ppo_maglevbridge_seed0 --benchmark-episodes
-  8
+hyperparams_file: agents/hyperparams/ppo.yml
+set: {}
+threads: 1
+command: train.py --seed 0 --out /work/runs/ppo_maglevbridge_seed0_v1 --no-benchmark
+  --no-progress
 versions:
   python: 3.11.7
   maglev_env: 0.1.0
@@ -58,3 +59,7 @@ versions:
   torch: 2.13.0+cpu
   gymnasium: 1.4.0
   numpy: 2.4.6
+thread_counts:
+  torch: 1
+  torch_interop: 1
+  numba: 1

@@ -315,8 +315,12 @@ class CoupledSystem:
         irregularity: FloatArray | None,
         irregularity_rate: FloatArray | None = None,
         control: FloatArray | None = None,
+        members: np.ndarray | None = None,
     ) -> FloatArray:
-        """F(t) of Eq. 10 for the batch, (batch, n_dof); ``None`` inputs are zero.
+        """F(t) of Eq. 10 for the batch, (batch, n_dof), or for the rows of the batch members
+        ``members`` (their stiffness, damping and static loads); ``None`` inputs are zero. The
+        one numpy form of F(t): the engine and the crossings call it, the compiled step is
+        tested against it.
 
         Args:
             phi: contact shapes (batch, 2nc, n).
@@ -326,18 +330,19 @@ class CoupledSystem:
             irregularity_rate: dr/dt (batch, 2nc) (m/s), used when the EMS damps it.
             control: forces added to the primary elements (batch, 2nc) (N).
         """
-        b = self.batch
+        rows = slice(None) if members is None else members
+        b = self.batch if members is None else len(members)
         s = np.zeros((b, self.n_primary))
         if irregularity is not None:
-            s += self.kp * irregularity
+            s += self.kp[rows] * irregularity
         if irregularity_rate is not None and self.include_irregularity_rate:
-            s += self.cr * irregularity_rate
+            s += self.cr[rows] * irregularity_rate
         if control is not None:
             s += control
         f = np.zeros((b, self.n_dof))
         n = self.n_bridge
         if n:
-            f[:, :n] = -_mtv(phi, s + self.static_load)
+            f[:, :n] = -_mtv(phi, s + self.static_load[rows])
             if f_bridge is not None:
                 f[:, :n] += f_bridge
         f[:, n:] = s @ self.E

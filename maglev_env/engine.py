@@ -402,21 +402,17 @@ class CrossingEngine:
     def force(
         self, inp: dict[str, FloatArray], members: IndexArray, control: FloatArray | None = None
     ) -> FloatArray:
-        """F(t) of Eq. 10 for the rows of ``inp`` (members given for their constants)."""
-        sysm = self.system
-        s = np.zeros((members.size, sysm.n_primary))
-        s += sysm.kp[members] * inp["irregularity"]
-        if sysm.include_irregularity_rate:
-            s += sysm.cr[members] * inp["irregularity_rate"]
-        if control is not None:
-            s += control
-        n = sysm.n_bridge
-        f = np.empty((members.size, sysm.n_dof))
-        if n:
-            load = (s + sysm.static_load[members])[:, None, :]
-            f[:, :n] = inp["f_bridge"] - (load @ inp["phi"])[:, 0, :]
-        f[:, n:] = s @ sysm.E + inp["f_vehicle"]
-        return f
+        """F(t) of Eq. 10 for the rows of ``inp`` (members given for their constants):
+        :meth:`CoupledSystem.external_force`."""
+        return self.system.external_force(
+            inp["phi"],
+            inp["f_bridge"],
+            inp["f_vehicle"],
+            inp["irregularity"],
+            inp["irregularity_rate"],
+            control,
+            members,
+        )
 
     # -- stepping ---------------------------------------------------------------------------------
 

@@ -8,7 +8,14 @@ importing the package registers the Gymnasium environments ``MaglevBridge-v1`` a
 """
 
 from .bridge import BridgeFileError, ModalBridge, paper_bridge
-from .envs import register_envs
+from .control.shield import ShieldSpec
+from .envs import (
+    ENV_IDS,
+    MaglevBridgeEnv,
+    MaglevBridgeVectorEnv,
+    MaglevGroundEnv,
+    register_envs,
+)
 from .params import (
     UTM01,
     DeckParams,
@@ -17,6 +24,7 @@ from .params import (
     VehicleParams,
 )
 from .simulate import CASES, Crossing, CrossingResult, Scenario, SimulationConfig, simulate
+from .task import TaskConfig
 
 __version__ = "0.1.0"
 
@@ -24,15 +32,21 @@ register_envs()
 
 __all__ = [
     "CASES",
+    "ENV_IDS",
     "UTM01",
     "BridgeFileError",
     "Crossing",
     "CrossingResult",
     "DeckParams",
+    "MaglevBridgeEnv",
+    "MaglevBridgeVectorEnv",
+    "MaglevGroundEnv",
     "ModalBridge",
     "PaperBridgeParams",
     "Scenario",
+    "ShieldSpec",
     "SimulationConfig",
+    "TaskConfig",
     "VehicleAeroParams",
     "VehicleParams",
     "__version__",

@@ -325,73 +325,16 @@ class ModalBridge:
         n_grid: int,
         mass_normalised: bool | None,
     ) -> ModalBridge:
-        x = _vector(x_m, "x_m")
-        if x.size < 2 or not np.all(np.isfinite(x)) or np.any(np.diff(x) <= 0):
-            raise BridgeFileError("x_m must be at least 2 finite, strictly increasing positions")
+        x, length = _checked_positions(x_m)
         if not modes:
             raise BridgeFileError("modes must hold at least one mode")
         if mass_normalised is None:
             mass_normalised = mass_per_length_kg_m is None
-        from scipy.interpolate import CubicSpline  # imported on use: slow to import
-
-        x = x - x[0]
-        length = float(x[-1])
-        if not math.isfinite(length):
-            raise BridgeFileError("x_m spans more than a float holds")
-        if length < MIN_DECK_LENGTH_M:
-            raise BridgeFileError(
-                f"x_m spans {length:g} m; a deck must be at least {MIN_DECK_LENGTH_M:g} m long "
-                f"(positions are in metres)"
-            )
         grid = np.linspace(0.0, length, n_grid)
         shapes = {c: np.zeros((len(modes), n_grid)) for c in COMPONENTS}
         names, freqs, damps = [], [], []
         for i, mode in enumerate(modes):
-            label = str(mode.get("name", f"mode {i + 1}"))
-            for key in ("frequency_hz", "damping_ratio"):
-                if key not in mode:
-                    raise BridgeFileError(f"mode {label!r}: missing {key}")
-            freq = _number(mode["frequency_hz"], f"mode {label!r}: frequency_hz")
-            damp = _number(mode["damping_ratio"], f"mode {label!r}: damping_ratio")
-            if not math.isfinite(freq):
-                raise BridgeFileError(
-                    f"mode {label!r}: frequency_hz must be a finite number > 0 Hz, got {freq} "
-                    f"(not finite)"
-                )
-            if freq <= 0:
-                raise BridgeFileError(f"mode {label!r}: frequency_hz must be > 0 Hz, got {freq}")
-            if freq < MIN_FREQUENCY_HZ:
-                raise BridgeFileError(
-                    f"mode {label!r}: frequency_hz must be >= {MIN_FREQUENCY_HZ:g} Hz (a 100 s "
-                    f"period), got {freq:g}"
-                )
-            if not (math.isfinite(damp) and 0 <= damp < 1):
-                raise BridgeFileError(
-                    f"mode {label!r}: damping_ratio must be in [0, 1), got {damp}"
-                )
-            present = [c for c in COMPONENTS if c in mode and mode[c] is not None]
-            if not present:
-                raise BridgeFileError(f"mode {label!r}: needs at least one of {COMPONENTS}")
-            for c in present:
-                values = _vector(mode[c], f"mode {label!r}: {c}")
-                if values.size != x.size:
-                    raise BridgeFileError(
-                        f"mode {label!r}: {c} has {values.size} samples, x_m has {x.size}"
-                    )
-                if not np.all(np.isfinite(values)):
-                    raise BridgeFileError(f"mode {label!r}: {c} must be finite")
-                try:
-                    shapes[c][i] = (
-                        CubicSpline(x, values)(grid) if x.size >= 4 else np.interp(grid, x, values)
-                    )
-                except ValueError as exc:  # the spline's slopes overflow
-                    raise BridgeFileError(
-                        f"mode {label!r}: {c} cannot be interpolated ({exc})"
-                    ) from None
-                if not np.all(np.isfinite(shapes[c][i])):
-                    raise BridgeFileError(f"mode {label!r}: {c} values are too large")
-            if not any(np.any(shapes[c][i] != 0.0) for c in COMPONENTS):
-                raise BridgeFileError(f"mode {label!r}: every shape component is zero")
+            label, freq, damp = _checked_mode(mode, i, x, grid, shapes)
             names.append(label)
             freqs.append(freq)
             damps.append(damp)
@@ -403,35 +346,7 @@ class ModalBridge:
         )
         if i_m is not None and not (math.isfinite(i_m) and i_m > 0):
             raise BridgeFileError(f"torsional_inertia_kg_m2_per_m must be > 0 kg m^2/m, got {i_m}")
-        translation = np.trapezoid(shapes["vertical"] ** 2 + shapes["lateral"] ** 2, grid, axis=1)
-        torsion = np.trapezoid(shapes["torsional"] ** 2, grid, axis=1)
-        for label, t, r in zip(names, translation, torsion, strict=True):
-            if not (math.isfinite(t + r) and t + r > 0):
-                raise BridgeFileError(
-                    f"mode {label!r}: shape values too {'large' if t + r else 'small'} for their "
-                    f"squares to be integrated in floating point"
-                )
-        if mass_normalised:
-            _check_modal_mass(names, translation, torsion, m, i_m)
-        else:
-            if m is None:
-                raise BridgeFileError(
-                    "mass_normalised is false but mass_per_length_kg_m is missing"
-                )
-            if np.any(torsion > 0) and i_m is None:
-                raise BridgeFileError(
-                    "torsional_inertia_kg_m2_per_m must be > 0 kg m^2/m to normalise "
-                    "torsional shapes"
-                )
-            modal_mass = m * translation + (i_m or 0.0) * torsion
-            for label, value in zip(names, modal_mass, strict=True):
-                if not (math.isfinite(value) and value > 0):
-                    raise BridgeFileError(
-                        f"mode {label!r}: modal mass {value:g} with mass_per_length_kg_m = "
-                        f"{m:g} cannot be normalised (the shape values are out of range)"
-                    )
-            for c in COMPONENTS:
-                shapes[c] /= np.sqrt(modal_mass)[:, None]
+        _normalise_shapes(names, shapes, grid, m, i_m, mass_normalised)
         _check_duplicates(names, np.asarray(freqs), shapes)
         return cls(
             name=name,
@@ -549,6 +464,111 @@ def _check_duplicates(names: list[str], freqs: FloatArray, shapes: dict[str, Flo
                         f"modes {names[i]!r} and {names[j]!r} have the same frequency "
                         f"({freqs[i]:g} Hz) and shape: a duplicate would count the mode twice"
                     )
+
+
+def _checked_positions(x_m: FloatArray) -> tuple[FloatArray, float]:
+    """The sample positions from 0 and the deck length; BridgeFileError when they are not
+    increasing, finite, or span less than MIN_DECK_LENGTH_M."""
+    x = _vector(x_m, "x_m")
+    if x.size < 2 or not np.all(np.isfinite(x)) or np.any(np.diff(x) <= 0):
+        raise BridgeFileError("x_m must be at least 2 finite, strictly increasing positions")
+    x = x - x[0]
+    length = float(x[-1])
+    if not math.isfinite(length):
+        raise BridgeFileError("x_m spans more than a float holds")
+    if length < MIN_DECK_LENGTH_M:
+        raise BridgeFileError(
+            f"x_m spans {length:g} m; a deck must be at least {MIN_DECK_LENGTH_M:g} m long "
+            f"(positions are in metres)"
+        )
+    return x, length
+
+
+def _checked_mode(
+    mode: dict, i: int, x: FloatArray, grid: FloatArray, shapes: dict[str, FloatArray]
+) -> tuple[str, float, float]:
+    """(label, frequency, damping ratio) of mode ``i``, its shapes resampled on ``grid`` into
+    row i of ``shapes`` (a cubic spline from 4 samples on, else linear)."""
+    from scipy.interpolate import CubicSpline  # imported on use: slow to import
+
+    label = str(mode.get("name", f"mode {i + 1}"))
+    for key in ("frequency_hz", "damping_ratio"):
+        if key not in mode:
+            raise BridgeFileError(f"mode {label!r}: missing {key}")
+    freq = _number(mode["frequency_hz"], f"mode {label!r}: frequency_hz")
+    damp = _number(mode["damping_ratio"], f"mode {label!r}: damping_ratio")
+    if not math.isfinite(freq):
+        raise BridgeFileError(
+            f"mode {label!r}: frequency_hz must be a finite number > 0 Hz, got {freq} (not finite)"
+        )
+    if freq <= 0:
+        raise BridgeFileError(f"mode {label!r}: frequency_hz must be > 0 Hz, got {freq}")
+    if freq < MIN_FREQUENCY_HZ:
+        raise BridgeFileError(
+            f"mode {label!r}: frequency_hz must be >= {MIN_FREQUENCY_HZ:g} Hz (a 100 s "
+            f"period), got {freq:g}"
+        )
+    if not (math.isfinite(damp) and 0 <= damp < 1):
+        raise BridgeFileError(f"mode {label!r}: damping_ratio must be in [0, 1), got {damp}")
+    present = [c for c in COMPONENTS if c in mode and mode[c] is not None]
+    if not present:
+        raise BridgeFileError(f"mode {label!r}: needs at least one of {COMPONENTS}")
+    for c in present:
+        values = _vector(mode[c], f"mode {label!r}: {c}")
+        if values.size != x.size:
+            raise BridgeFileError(
+                f"mode {label!r}: {c} has {values.size} samples, x_m has {x.size}"
+            )
+        if not np.all(np.isfinite(values)):
+            raise BridgeFileError(f"mode {label!r}: {c} must be finite")
+        try:
+            shapes[c][i] = (
+                CubicSpline(x, values)(grid) if x.size >= 4 else np.interp(grid, x, values)
+            )
+        except ValueError as exc:  # the spline's slopes overflow
+            raise BridgeFileError(f"mode {label!r}: {c} cannot be interpolated ({exc})") from None
+        if not np.all(np.isfinite(shapes[c][i])):
+            raise BridgeFileError(f"mode {label!r}: {c} values are too large")
+    if not any(np.any(shapes[c][i] != 0.0) for c in COMPONENTS):
+        raise BridgeFileError(f"mode {label!r}: every shape component is zero")
+    return label, freq, damp
+
+
+def _normalise_shapes(
+    names: list[str],
+    shapes: dict[str, FloatArray],
+    grid: FloatArray,
+    m: float | None,
+    i_m: float | None,
+    mass_normalised: bool,
+) -> None:
+    """Check (mass-normalised shapes) or make (from m and i_m) unit modal masses, in place."""
+    translation = np.trapezoid(shapes["vertical"] ** 2 + shapes["lateral"] ** 2, grid, axis=1)
+    torsion = np.trapezoid(shapes["torsional"] ** 2, grid, axis=1)
+    for label, t, r in zip(names, translation, torsion, strict=True):
+        if not (math.isfinite(t + r) and t + r > 0):
+            raise BridgeFileError(
+                f"mode {label!r}: shape values too {'large' if t + r else 'small'} for their "
+                f"squares to be integrated in floating point"
+            )
+    if mass_normalised:
+        _check_modal_mass(names, translation, torsion, m, i_m)
+        return
+    if m is None:
+        raise BridgeFileError("mass_normalised is false but mass_per_length_kg_m is missing")
+    if np.any(torsion > 0) and i_m is None:
+        raise BridgeFileError(
+            "torsional_inertia_kg_m2_per_m must be > 0 kg m^2/m to normalise torsional shapes"
+        )
+    modal_mass = m * translation + (i_m or 0.0) * torsion
+    for label, value in zip(names, modal_mass, strict=True):
+        if not (math.isfinite(value) and value > 0):
+            raise BridgeFileError(
+                f"mode {label!r}: modal mass {value:g} with mass_per_length_kg_m = "
+                f"{m:g} cannot be normalised (the shape values are out of range)"
+            )
+    for c in COMPONENTS:
+        shapes[c] /= np.sqrt(modal_mass)[:, None]
 
 
 def _read_text(path: Path) -> str:

@@ -17,8 +17,8 @@ import numpy as np
 from maglev_env.arrays import FloatArray
 from maglev_env.control.shield import Shield
 from maglev_env.envs import MaglevBridgeEnv
-from maglev_env.metrics import ride_summary
-from maglev_env.vehicle import HEAVE, SWAY
+from maglev_env.physics.metrics import ride_summary
+from maglev_env.physics.vehicle import HEAVE, SWAY
 
 from ._benchmark_specs import (
     BOOTSTRAP_REPS,

@@ -18,8 +18,8 @@ from typing import Any
 import numpy as np
 
 from maglev_env.arrays import FloatArray
-from maglev_env.metrics import default_nperseg, one_sided_psd
-from maglev_env.vehicle import HEAVE
+from maglev_env.physics.metrics import default_nperseg, one_sided_psd
+from maglev_env.physics.vehicle import HEAVE
 
 from ._benchmark_episodes import Trace
 from ._benchmark_specs import MIN_RIDE_SAMPLES, REDUCTION_KEYS, Scenario

@@ -56,7 +56,7 @@ Metrics, per episode, from per-control-step records (fs = 1 / control_dt, 100 Hz
   (exact, and anti-aliased against the physics rate); ``cabin_vertical_awk`` (ISO 2631-1 Wk)
   and ``cabin_lateral_awd`` (Wd) weighted r.m.s., ``sperling_vertical``, ``sperling_lateral``
   (0.5 .. min(30 Hz, fs/2)), unweighted peaks ``cabin_vertical_peak``, ``cabin_lateral_peak``
-  (m/s^2) via :func:`maglev_env.metrics.ride_summary` (null for runs under 8 control steps);
+  (m/s^2) via :func:`maglev_env.physics.metrics.ride_summary` (null for runs under 8 control steps);
 - ``gap_deviation_max_mm``: largest |gap - nominal| of any magnet; ``gap_min_mm``: the smallest
   vertical magnet gap (nominal 10 mm; 0 or below is magnet contact in the linearised model);
   ``band_exit``: whether a gap left its safe band, ``band_exit_share_pct`` the share of the

@@ -18,10 +18,10 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from maglev_env.bridge import ModalBridge
 from maglev_env.control.pipeline import ActionPipeline
 from maglev_env.envs import MaglevBridgeEnv
 from maglev_env.envs.maglev_bridge import REWARD_TERMS, check_action, task_config
+from maglev_env.physics.bridge import ModalBridge
 from maglev_env.task import SuspensionTask
 
 

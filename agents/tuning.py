@@ -12,7 +12,7 @@ Each controller runs full crossings of two scenarios: ``bridge`` (MaglevBridge-v
 controller and seed is one member of a single native vector env (stepped through its task, the
 same arithmetic without the autoreset), so a sweep is a few large numpy batches. Per run: the
 ISO 2631-1 Wk-weighted r.m.s. of the per-step mean cabin vertical acceleration
-(maglev_env.metrics.weighted_rms at fs = 1 / control_dt; the mean over the step is
+(maglev_env.physics.metrics.weighted_rms at fs = 1 / control_dt; the mean over the step is
 Delta v / control_dt of the cabin heave velocity, the signal the env's reward filters), the Wd
 r.m.s. of the lateral one, gap termination, largest gap deviation, r.m.s. and peak of the
 vertical force per bogie and the fraction of saturated actions. A terminated run is measured
@@ -45,9 +45,9 @@ from typing import Any
 import numpy as np
 
 from maglev_env.envs import MaglevBridgeVectorEnv
-from maglev_env.metrics import weighted_rms
+from maglev_env.physics.metrics import weighted_rms
+from maglev_env.physics.vehicle import HEAVE, SWAY
 from maglev_env.task import TaskConfig
-from maglev_env.vehicle import HEAVE, SWAY
 
 from .controllers import Controller, PassiveController
 

@@ -2,12 +2,20 @@
 
 The physics follows Kwon, Lee, Moon and Kim (2008), "Dynamic interaction analysis of urban transit
 maglev vehicle and guideway suspension bridge subjected to gusty wind", Engineering Structures 30,
-3445-3456. The physics core (every module outside ``maglev_env.envs``) uses numpy and scipy only;
-importing the package registers the Gymnasium environments ``MaglevBridge-v1`` and
-``MaglevGround-v1`` (and their first versions, ``-v0``).
+3445-3456.
+
+Layout: ``maglev_env.physics`` is the simulator (numpy and scipy only); ``maglev_env.task`` and
+``maglev_env.estimation`` the control task (observation, reward, termination, the on-board
+estimate) and ``maglev_env.control`` the classical controllers, the residual base and the
+shield, all free of gymnasium too; ``maglev_env.envs`` the Gymnasium environments (registered
+on import: ``MaglevBridge-v1``, ``MaglevGround-v1`` and their first versions, ``-v0``);
+``maglev_env.studies`` the paper's reproduction and the speed bench; ``maglev_env.cli`` the
+command line. The simulator's modules are also importable under their earlier names
+(``maglev_env.simulate``, ``maglev_env.params``, ...).
 """
 
-from .bridge import BridgeFileError, ModalBridge, paper_bridge
+import sys as _sys
+
 from .control.shield import ShieldSpec
 from .envs import (
     ENV_IDS,
@@ -16,17 +24,41 @@ from .envs import (
     MaglevGroundEnv,
     register_envs,
 )
-from .params import (
+from .physics.bridge import BridgeFileError, ModalBridge, paper_bridge
+from .physics.params import (
     UTM01,
     DeckParams,
     PaperBridgeParams,
     VehicleAeroParams,
     VehicleParams,
 )
-from .simulate import CASES, Crossing, CrossingResult, Scenario, SimulationConfig, simulate
+from .physics.simulate import CASES, Crossing, CrossingResult, Scenario, SimulationConfig, simulate
 from .task import TaskConfig
 
 __version__ = "0.1.0"
+
+# The simulator's modules under their earlier names (maglev_env.simulate, ...): the same module
+# objects, so code written against the flat layout keeps working.
+from .physics import (
+    aero,
+    bridge,
+    coupled,
+    engine,
+    iso2631,
+    metrics,
+    newmark,
+    params,
+    roughness,
+    vehicle,
+    wind,
+)
+from .physics import simulate as _simulate_module
+
+for _module in (aero, bridge, coupled, engine, iso2631, metrics, newmark, params, roughness):
+    _sys.modules.setdefault(f"{__name__}.{_module.__name__.rsplit('.', 1)[1]}", _module)
+for _module in (vehicle, wind, _simulate_module):
+    _sys.modules.setdefault(f"{__name__}.{_module.__name__.rsplit('.', 1)[1]}", _module)
+del _module
 
 register_envs()
 

@@ -21,12 +21,12 @@ from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
-from .bridge import BridgeFileError, ModalBridge, paper_bridge
 from .fileio import check_writable
-from .params import MAX_SPEED_KMH, MIN_SPEED_KMH, UTM01, check_speed_kmh
-from .reproduce import ReproductionGrid, check_output_dir, load_limit_curve, reproduce
-from .simulate import CASES, Crossing, Scenario, SimulationConfig, save_result
-from .vehicle import utm01_modes
+from .physics.bridge import BridgeFileError, ModalBridge, paper_bridge
+from .physics.params import MAX_SPEED_KMH, MIN_SPEED_KMH, UTM01, check_speed_kmh
+from .physics.simulate import CASES, Crossing, Scenario, SimulationConfig, save_result
+from .physics.vehicle import utm01_modes
+from .studies.reproduce import ReproductionGrid, check_output_dir, load_limit_curve, reproduce
 
 
 class _Parser(argparse.ArgumentParser):
@@ -156,7 +156,7 @@ def _build_parser() -> _Parser:
     rep.add_argument(
         "--overwrite", action="store_true", help="allow writing into a non-empty --out folder"
     )
-    from . import bench  # imported here: it measures the environments too
+    from .studies import bench  # imported here: it measures the environments too
 
     bench.add_parser(sub)
     return parser
@@ -327,7 +327,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     handlers = {"modes": _cmd_modes, "simulate": _cmd_simulate, "reproduce": _cmd_reproduce}
     if args.command == "bench":
-        from . import bench
+        from .studies import bench
 
         return bench.run(args)
     try:

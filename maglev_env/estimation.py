@@ -1,13 +1,13 @@
 """State estimation from the vehicle's own sensors: a steady-state Kalman filter (pure numpy).
 
 Vehicle model (continuous, on a rigid guideway, about the static equilibrium of
-:func:`maglev_env.vehicle.utm01_model`):
+:func:`maglev_env.physics.vehicle.utm01_model`):
 
     M q'' + C q' + K q = E_g^T diag(k_p) rho + A_w f_w + E_u^T F_lim a,
 
 with M, C, K of ``rigid_guideway_matrices`` (Kwon et al. 2008, Eq. 4 / Boxes IV-VIII, primary
 elements included), a the normalised action (force / F_lim) entering the primary elements it
-drives (vertical magnets: E_u = ez, guidance: ey; :mod:`maglev_env.coupled`, Eq. 10 with
+drives (vertical magnets: E_u = ez, guidance: ey; :mod:`maglev_env.physics.coupled`, Eq. 10 with
 G^T u), rho the rail position under each controlled primary element (guideway motion plus
 irregularity; the gap deviation is g = rho - E_g q) and f_w the aerodynamic side force, lift,
 roll and yaw moment on the cabin (Eq. 8-9, through ``aero_map``). The guideway damping term
@@ -35,11 +35,11 @@ import numpy as np
 import scipy.linalg
 from scipy.signal import cont2discrete
 
-from .aero import VehicleAerodynamics
 from .arrays import FloatArray
-from .roughness import FRAGuidewayPSD
+from .physics.aero import VehicleAerodynamics
+from .physics.roughness import FRAGuidewayPSD
+from .physics.vehicle import BOGIE0, HEAVE, PITCH, ROLL, SWAY, YAW, utm01_model
 from .task import TaskConfig, force_limit_n, observation_groups
-from .vehicle import BOGIE0, HEAVE, PITCH, ROLL, SWAY, YAW, utm01_model
 
 N_DOF = 11
 RAIL_CORNER_HZ = 0.05  # eps / 2 pi: the rail position model's leak

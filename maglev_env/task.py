@@ -15,7 +15,7 @@ ranks controllers; the gap band is a constraint; the gap and effort terms are sm
 
 - ``reward_comfort = -w_comfort (a_wz^2 + w_comfort_lateral a_wy^2) / a_ref^2``: ISO 2631-1
   Wk-weighted vertical and Wd-weighted lateral cabin acceleration (online filters of
-  :mod:`maglev_env.metrics` at the control rate, fed with the mean acceleration over the
+  :mod:`maglev_env.physics.metrics` at the control rate, fed with the mean acceleration over the
   control step, Delta v / control_dt, which is exact and anti-aliases the physics-rate
   signal); with w_comfort_lateral = 1 (default), a_wz^2 + a_wy^2 is the square of the point
   vibration total value of ISO 2631-1 (8.2, comfort: k = 1 on every axis; the fore-and-aft
@@ -48,11 +48,11 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .arrays import BoolArray, FloatArray
-from .bridge import ModalBridge
-from .engine import CrossingEngine, validate_member
-from .metrics import OnlineWeighting
-from .simulate import SimulationConfig
-from .vehicle import BOGIE0, HEAVE, PITCH, ROLL, SWAY, YAW
+from .physics.bridge import ModalBridge
+from .physics.engine import CrossingEngine, validate_member
+from .physics.metrics import OnlineWeighting
+from .physics.simulate import SimulationConfig
+from .physics.vehicle import BOGIE0, HEAVE, PITCH, ROLL, SWAY, YAW
 
 Range = float | tuple[float, float]
 
@@ -79,7 +79,7 @@ BRIDGE_VEL = (0.1, 3.0)  # m/s
 
 
 def _as_range(name: str, value: Range, low: float, high: float, unit: str) -> tuple[float, float]:
-    from .params import is_number
+    from .physics.params import is_number
 
     # Numbers (numpy scalars included) and (low, high) pairs of numbers only: a string would
     # be iterated ("12" as the range (1, 2)) and True read as 1.
@@ -179,7 +179,7 @@ class TaskConfig:
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
 
     def __post_init__(self) -> None:
-        from .params import MAX_SPEED_KMH, MIN_SPEED_KMH, is_number
+        from .physics.params import MAX_SPEED_KMH, MIN_SPEED_KMH, is_number
 
         for flag in ("on_bridge", "terminate_on_band_exit"):
             if not isinstance(getattr(self, flag), bool):
@@ -278,7 +278,7 @@ class TaskConfig:
 def force_limit_n(config: TaskConfig) -> float:
     """Force at |action| = 1 (N): force_limit_fraction x mean static bogie load of the empty
     vehicle (Table 2 masses; the payload does not raise the limit)."""
-    from .vehicle import utm01_model
+    from .physics.vehicle import utm01_model
 
     load = utm01_model(config.simulation.vehicle.with_load(0.0)).static_load_n
     return config.force_limit_fraction * float(np.mean(load))
@@ -343,7 +343,7 @@ def estimate_groups(config: TaskConfig) -> list[tuple[str, int, float, float, fl
     DF2T states of the reward's Wk and Wd weighting filters, ``wk_state`` and ``wd_state``
     (fed with the measured cabin accelerations)."""
     from .estimation import ESTIMATE_GROUPS
-    from .metrics import weighting_sos
+    from .physics.metrics import weighting_sos
 
     sizes = {"q": 11, "v": 11, "sigma": config.n_actions, "f_w": 4}
     out = [(name, sizes[b], sc, -lim, lim, False) for name, b, sc, lim in ESTIMATE_GROUPS]
@@ -542,13 +542,13 @@ class SuspensionTask:
         The options, and the size of the slowest crossing they or the speed range allow
         (physics steps, wind field, roughness profile), are checked before anything is drawn:
         a ValueError leaves ``rng`` as it was, and options that pass once pass at every later
-        reset. A wind speed below :data:`~maglev_env.wind.CALM_WIND_M_S` (1e-6 m/s) is calm, 0:
-        the aerodynamics divide by it.
+        reset. A wind speed below :data:`~maglev_env.physics.wind.CALM_WIND_M_S` (1e-6 m/s) is
+        calm, 0: the aerodynamics divide by it.
         """
-        from .params import check_speed_kmh, is_number
-        from .roughness import check_profile_size
-        from .simulate import check_steps
-        from .wind import CALM_WIND_M_S, check_field_size
+        from .physics.params import check_speed_kmh, is_number
+        from .physics.roughness import check_profile_size
+        from .physics.simulate import check_steps
+        from .physics.wind import CALM_WIND_M_S, check_field_size
 
         cfg = self.config
         names = ("speed_kmh", "wind_speed", "load")
@@ -689,9 +689,9 @@ class SuspensionTask:
         return obs, terms, np.zeros_like(exited), truncated
 
     def _packed_constants(self):
-        """The TASK arguments of :func:`maglev_env._kernel.task_step_packed`: the engine's
+        """The TASK arguments of :func:`maglev_env.physics._kernel.task_step_packed`: the engine's
         constants and the task's, by name, with the task's state read at each call."""
-        from . import _kernel
+        from .physics import _kernel
 
         engine, cfg = self.engine, self.config
         weights = [cfg.w_comfort, cfg.w_gap, cfg.w_effort, cfg.comfort_ref_m_s2**2]
@@ -719,7 +719,7 @@ class SuspensionTask:
     ) -> tuple[FloatArray, dict[str, FloatArray], FloatArray, FloatArray]:
         """:meth:`step` in one compiled call (the same arithmetic as the numpy path, no noise):
         actions to forces, the Newmark substeps, then rewards, terminations and observation."""
-        from . import _kernel
+        from .physics import _kernel
 
         engine = self.engine
         if engine.rough_values is None or engine.rough_slopes is None:
@@ -744,7 +744,7 @@ class SuspensionTask:
         """Wk-weighted vertical and Wd-weighted lateral cabin acceleration (online filters)."""
         if not self.engine.use_kernel:
             return self.wk.step(mean_acc[:, HEAVE]), self.wd.step(mean_acc[:, SWAY])
-        from . import _kernel
+        from .physics import _kernel
 
         a_wz = np.empty(self.batch)
         a_wy = np.empty(self.batch)

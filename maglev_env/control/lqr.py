@@ -16,7 +16,7 @@ design state at the control step (zero-order hold, ``scipy.signal.cont2discrete`
 
 with iota_k+1 = iota_k + dt g_k (integral of the gap deviations: the mean wind lift and roll
 moment shift the gaps by millimetres, which EMS gap controllers take out by integral action)
-and w_k the state of the env's own discrete ISO 2631-1 Wk filter (maglev_env.metrics
+and w_k the state of the env's own discrete ISO 2631-1 Wk filter (maglev_env.physics.metrics
 .weighting_sos at 1 / dt) fed with the mean cabin heave acceleration over the step,
 a_mean,k = e_h^T (v_k+1 - v_k) / dt = e_h^T ((A_d - I) x_k + B_d a_k) / dt, exactly what the
 env's comfort reward filters (Wd on the sway with guidance control). The cost per step has the
@@ -69,9 +69,9 @@ from ..estimation import (
     physical_model,
     sos_state_space,
 )
-from ..metrics import weighting_sos
+from ..physics.metrics import weighting_sos
+from ..physics.vehicle import HEAVE, SWAY
 from ..task import TaskConfig
-from ..vehicle import HEAVE, SWAY
 from .skyhook import (
     GapEnvelope,
     MemberStates,

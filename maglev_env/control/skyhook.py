@@ -11,7 +11,7 @@ guideway down, the convention of :class:`~maglev_env.envs.MaglevBridgeEnv`)
 
 and, with guidance control, u_yj = -c_lateral v_ycj + k_int_lateral integral(g_yj dt) per
 guidance magnet; g_j is the gap deviation (gap minus nominal, positive when the gap opens). The
-passive EMS force on the bogie is k_v g_j - c_v (z_j' - z_gj') (:mod:`maglev_env.vehicle`,
+passive EMS force on the bogie is k_v g_j - c_v (z_j' - z_gj') (:mod:`maglev_env.physics.vehicle`,
 Eq. 4b-4c of Kwon et al. 2008), so ``-k_soft k_v g_j`` removes the fraction k_soft of the EMS
 stiffness: a positive k_soft softens the primary (checked in simulation: k_soft = 0.5 doubles
 the mean gap offset under a steady wind lift). The damping part acts on the measured gap rate,
@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..arrays import FloatArray
-from ..bridge import paper_bridge
+from ..physics.bridge import paper_bridge
 from ..task import TaskConfig, force_limit_n, observation_groups
 
 N_BOGIES = 6

@@ -12,9 +12,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..arrays import BoolArray, FloatArray
-from ..bridge import ModalBridge
 from ..control.pipeline import ActionPipeline
 from ..control.residual import Controller
+from ..physics.bridge import ModalBridge
 from ..task import REWARD_NAMES, SuspensionTask, TaskConfig
 
 REWARD_TERMS = REWARD_NAMES  # the reward terms reported in info (their sum is the reward)

@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from ..physics.vehicle import HEAVE
 from ..task import SuspensionTask
-from ..vehicle import HEAVE
 
 HISTORY_S = 5.0
 """Seconds of cabin acceleration shown under the side view."""

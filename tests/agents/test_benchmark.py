@@ -32,10 +32,10 @@ from agents.benchmark import (
 )
 from agents.controllers import PassiveController
 from maglev_env.envs import MaglevBridgeEnv
-from maglev_env.metrics import weighted_rms
-from maglev_env.params import PaperBridgeParams
-from maglev_env.simulate import SimulationConfig
-from maglev_env.vehicle import HEAVE, SWAY
+from maglev_env.physics.metrics import weighted_rms
+from maglev_env.physics.params import PaperBridgeParams
+from maglev_env.physics.simulate import SimulationConfig
+from maglev_env.physics.vehicle import HEAVE, SWAY
 
 ROOT = Path(__file__).resolve().parents[2]
 SHORT = SimulationConfig(

@@ -18,10 +18,10 @@ from agents.lqr import LQGController, LQRController, _sos_state_space, design_ka
 from agents.skyhook import GapEnvelope, ObservationLayout, SkyhookController
 from maglev_env import SimulationConfig
 from maglev_env.envs import MaglevBridgeEnv, MaglevBridgeVectorEnv
-from maglev_env.metrics import weighted_rms, weighting_sos
-from maglev_env.params import PaperBridgeParams
+from maglev_env.physics.metrics import weighted_rms, weighting_sos
+from maglev_env.physics.params import PaperBridgeParams
+from maglev_env.physics.vehicle import HEAVE
 from maglev_env.task import TaskConfig
-from maglev_env.vehicle import HEAVE
 
 # A 140 m ground route: 5 s (504 control steps) at 100 km/h.
 SHORT = SimulationConfig(

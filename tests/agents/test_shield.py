@@ -19,8 +19,8 @@ from maglev_env.control.shield import (
 )
 from maglev_env.control.skyhook import ObservationLayout
 from maglev_env.envs import MaglevBridgeEnv, MaglevBridgeVectorEnv
-from maglev_env.params import PaperBridgeParams
-from maglev_env.simulate import SimulationConfig
+from maglev_env.physics.params import PaperBridgeParams
+from maglev_env.physics.simulate import SimulationConfig
 from maglev_env.task import TaskConfig
 
 SHORT = SimulationConfig(

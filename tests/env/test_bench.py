@@ -16,7 +16,7 @@ from typing import Any
 
 import pytest
 
-from maglev_env import bench
+from maglev_env.studies import bench
 
 HAS_SB3 = importlib.util.find_spec("stable_baselines3") is not None
 

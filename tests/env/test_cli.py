@@ -18,7 +18,7 @@ import pytest
 
 from maglev_env.cli import main
 from maglev_env.fileio import check_writable
-from maglev_env.simulate import Crossing
+from maglev_env.physics.simulate import Crossing
 
 SUMMARY_KEYS = {
     "cabin_vertical_acc_rms",

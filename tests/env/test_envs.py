@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 import maglev_env
 from maglev_env import Crossing, Scenario, SimulationConfig
 from maglev_env.envs import MaglevBridgeEnv, MaglevBridgeVectorEnv, register_envs
-from maglev_env.params import PaperBridgeParams
+from maglev_env.physics.params import PaperBridgeParams
 from maglev_env.task import SuspensionTask, TaskConfig
 
 # A 40 m "bridge" length makes a ground route of 60 m: about 100 control steps at 200 km/h, so

@@ -21,16 +21,16 @@ from hypothesis import event as _hypothesis_event
 from hypothesis import strategies as st
 from hypothesis.control import currently_in_test_context
 
-from maglev_env.bridge import (
+from maglev_env.envs import MaglevBridgeEnv, MaglevGroundEnv
+from maglev_env.envs.maglev_bridge import MaglevBridgeVectorEnv
+from maglev_env.physics.bridge import (
     DECK_MASS_RANGE_KG_M,
     MODAL_MASS_TOLERANCE,
     BridgeFileError,
     ModalBridge,
 )
-from maglev_env.envs import MaglevBridgeEnv, MaglevGroundEnv
-from maglev_env.envs.maglev_bridge import MaglevBridgeVectorEnv
-from maglev_env.params import PaperBridgeParams
-from maglev_env.simulate import Scenario, SimulationConfig, simulate
+from maglev_env.physics.params import PaperBridgeParams
+from maglev_env.physics.simulate import Scenario, SimulationConfig, simulate
 
 SHORT = SimulationConfig(
     approach_m=10.0, exit_m=10.0, bridge=PaperBridgeParams(side_span_m=10.0, main_span_m=20.0)
@@ -207,9 +207,9 @@ def bridge_data(draw: st.DrawFn) -> dict[str, Any]:
 
 
 def _check_plausible(bridge: ModalBridge, data: dict[str, Any]) -> None:
-    """What a loaded bridge promises (module docstring of maglev_env.bridge): finite shapes of
-    unit modal mass against the file's deck mass, or implying a real deck's mass without it,
-    and no mode twice."""
+    """What a loaded bridge promises (module docstring of maglev_env.physics.bridge): finite
+    shapes of unit modal mass against the file's deck mass, or implying a real deck's mass
+    without it, and no mode twice."""
     for comp in (bridge.vertical, bridge.lateral, bridge.torsional):
         assert np.all(np.isfinite(comp))
     x = bridge.grid_m

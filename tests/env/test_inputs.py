@@ -21,14 +21,14 @@ import numpy as np
 import pytest
 
 from maglev_env.cli import main as cli_main
-from maglev_env.engine import validate_member
 from maglev_env.envs import MaglevBridgeEnv
 from maglev_env.envs.maglev_bridge import MaglevBridgeVectorEnv
-from maglev_env.params import MAX_SPEED_KMH, MIN_SPEED_KMH, PaperBridgeParams
-from maglev_env.roughness import RoughnessParams, generate_profile
-from maglev_env.simulate import Crossing, Scenario, SimulationConfig, simulate
+from maglev_env.physics.engine import validate_member
+from maglev_env.physics.params import MAX_SPEED_KMH, MIN_SPEED_KMH, PaperBridgeParams
+from maglev_env.physics.roughness import RoughnessParams, generate_profile
+from maglev_env.physics.simulate import Crossing, Scenario, SimulationConfig, simulate
+from maglev_env.physics.wind import WindParams, node_positions, simulate_wind_field
 from maglev_env.task import TaskConfig
-from maglev_env.wind import WindParams, node_positions, simulate_wind_field
 
 SHORT = SimulationConfig(
     approach_m=10.0, exit_m=10.0, bridge=PaperBridgeParams(side_span_m=10.0, main_span_m=20.0)
@@ -287,7 +287,7 @@ def test_a_ten_thousand_kilometre_deck_is_refused_before_anything_is_allocated(
     }
     path = tmp_path / "long.json"
     path.write_text(json.dumps({"x_m": x.tolist(), "modes": [mode]}))
-    from maglev_env.bridge import ModalBridge
+    from maglev_env.physics.bridge import ModalBridge
 
     bridge = ModalBridge.from_file(path)
     with pytest.raises(ValueError, match=r"physics steps, more than max_steps"):

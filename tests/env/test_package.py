@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[2] / "maglev_env"
-# The environments and the speed bench measure Gymnasium environments; everything else is core.
+# The environments and the speed bench (studies/bench.py) measure Gymnasium environments;
+# everything else is core.
 NOT_CORE = {"bench.py"}
 
 
@@ -27,9 +28,14 @@ def _imports(path: Path) -> set[str]:
 def test_physics_core_never_imports_gymnasium_or_torch() -> None:
     # The classical controllers (control/) are core too: the residual base the environments
     # build must not tie them to gymnasium.
-    core = [p for p in PACKAGE.glob("*.py") if p.name not in NOT_CORE]
+    core = [
+        p
+        for folder in ("", "physics", "studies")
+        for p in sorted((PACKAGE / folder).glob("*.py"))
+        if p.name not in NOT_CORE
+    ]
     control = sorted((PACKAGE / "control").glob("*.py"))
-    assert len(core) > 10 and len(control) >= 4
+    assert len(core) > 20 and len(control) >= 4
     core += control
     for path in core:
         bad = _imports(path) & {"gymnasium", "gym", "torch", "stable_baselines3"}
@@ -46,13 +52,14 @@ def test_controllers_are_installed_with_the_package() -> None:
 
     config = tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text())
     include = config["tool"]["setuptools"]["packages"]["find"]["include"]
-    assert "maglev_env.control" in find_packages(str(PACKAGE.parent), include=include)
+    packages = find_packages(str(PACKAGE.parent), include=include)
+    assert {"maglev_env.control", "maglev_env.physics", "maglev_env.studies"} <= set(packages)
     assert skyhook.SkyhookController is control.SkyhookController
     assert lqr.LQGController is control.LQGController
     assert residual.make_base is control.make_base
 
 
 def test_importing_the_package_does_not_import_torch() -> None:
-    code = "import sys, maglev_env; maglev_env.simulate; print('torch' in sys.modules)"
+    code = "import sys, maglev_env; maglev_env.physics.simulate; print('torch' in sys.modules)"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert done.stdout.strip() == "False"

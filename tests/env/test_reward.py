@@ -18,8 +18,8 @@ import pytest
 from agents.controllers import PassiveController
 from agents.lqr import LQGController
 from agents.skyhook import SkyhookController
-from maglev_env.metrics import weighted_rms
-from maglev_env.vehicle import HEAVE
+from maglev_env.physics.metrics import weighted_rms
+from maglev_env.physics.vehicle import HEAVE
 
 HELD_OUT_SEED = 1_000_000  # the benchmark's seeds: never used in training or tuning
 CONTROLLERS = {

@@ -1,4 +1,4 @@
-"""The modal bridge (maglev_env.bridge) and the physics built on it, against closed forms.
+"""The modal bridge (maglev_env.physics.bridge) and the physics built on it, against closed forms.
 
 - bridge files: a simply supported beam, whose mass-normalised modes are known exactly, written as
   JSON and CSV, plus one malformed file per error the loader must name;
@@ -23,14 +23,14 @@ import pytest
 from scipy.integrate import simpson, solve_ivp
 from scipy.special import j0, j1, y0, y1
 
-from maglev_env import bridge as bridge_module
-from maglev_env.aero import aerodynamic_damping_ratios, flat_plate_derivatives, theodorsen
-from maglev_env.bridge import BridgeFileError, ModalBridge, paper_bridge
-from maglev_env.coupled import CoupledSystem
-from maglev_env.newmark import NewmarkCoefficients, NewmarkIntegrator
-from maglev_env.params import DeckParams, PaperBridgeParams
-from maglev_env.simulate import Scenario, SimulationConfig, simulate
-from maglev_env.vehicle import sprung_mass_model
+from maglev_env.physics import bridge as bridge_module
+from maglev_env.physics.aero import aerodynamic_damping_ratios, flat_plate_derivatives, theodorsen
+from maglev_env.physics.bridge import BridgeFileError, ModalBridge, paper_bridge
+from maglev_env.physics.coupled import CoupledSystem
+from maglev_env.physics.newmark import NewmarkCoefficients, NewmarkIntegrator
+from maglev_env.physics.params import DeckParams, PaperBridgeParams
+from maglev_env.physics.simulate import Scenario, SimulationConfig, simulate
+from maglev_env.physics.vehicle import sprung_mass_model
 
 FloatArray = np.ndarray
 

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from maglev_env.engine import kernel_available
-from maglev_env.params import PaperBridgeParams
-from maglev_env.simulate import Crossing, Scenario, SimulationConfig
+from maglev_env.physics.engine import kernel_available
+from maglev_env.physics.params import PaperBridgeParams
+from maglev_env.physics.simulate import Crossing, Scenario, SimulationConfig
 
 FloatArray = NDArray[np.float64]
 

@@ -1,4 +1,4 @@
-"""Verification of the coupled vehicle / bridge stepper (maglev_env.coupled).
+"""Verification of the coupled vehicle / bridge stepper (maglev_env.physics.coupled).
 
 The crossings are checked against an independent reference: the equations of motion written here
 force by force from the energies of Kwon et al. (2008), Eq. 1-4 (secondary and primary springs
@@ -17,14 +17,14 @@ import pytest
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from maglev_env.aero import VehicleAerodynamics, aerodynamic_damping_ratios
-from maglev_env.bridge import ModalBridge, paper_bridge
-from maglev_env.coupled import CoupledState, CoupledSystem
-from maglev_env.newmark import NewmarkCoefficients, NewmarkIntegrator
-from maglev_env.params import VehicleParams
-from maglev_env.roughness import RoughnessParams
-from maglev_env.simulate import Crossing, Scenario, SimulationConfig
-from maglev_env.vehicle import VehicleModel, utm01_model
+from maglev_env.physics.aero import VehicleAerodynamics, aerodynamic_damping_ratios
+from maglev_env.physics.bridge import ModalBridge, paper_bridge
+from maglev_env.physics.coupled import CoupledState, CoupledSystem
+from maglev_env.physics.newmark import NewmarkCoefficients, NewmarkIntegrator
+from maglev_env.physics.params import VehicleParams
+from maglev_env.physics.roughness import RoughnessParams
+from maglev_env.physics.simulate import Crossing, Scenario, SimulationConfig
+from maglev_env.physics.vehicle import VehicleModel, utm01_model
 
 FloatArray = NDArray[np.float64]
 
@@ -552,7 +552,7 @@ def test_dense_matrices_are_the_vehicle_alone_on_rigid_ground() -> None:
 def test_member_constants_are_views_into_one_buffer() -> None:
     import copy
 
-    from maglev_env.coupled import MEMBER_FIELDS
+    from maglev_env.physics.coupled import MEMBER_FIELDS
 
     system = CoupledSystem(utm01_model(VehicleParams()), paper_bridge(), DT, batch_size=2)
     for name in MEMBER_FIELDS:

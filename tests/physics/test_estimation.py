@@ -9,9 +9,9 @@ import pytest
 from scipy.signal import sosfilt
 
 from maglev_env.envs import MaglevBridgeEnv, MaglevBridgeVectorEnv
-from maglev_env.metrics import weighting_sos
+from maglev_env.physics.metrics import weighting_sos
+from maglev_env.physics.vehicle import HEAVE, PITCH, ROLL
 from maglev_env.task import TaskConfig
-from maglev_env.vehicle import HEAVE, PITCH, ROLL
 
 CALM = {"on_bridge": False, "speed_kmh": 100.0, "wind_speed": 0.0}
 

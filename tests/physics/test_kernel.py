@@ -9,10 +9,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from maglev_env import _kernel
-from maglev_env.engine import CrossingEngine, kernel_available
-from maglev_env.params import PaperBridgeParams
-from maglev_env.simulate import SimulationConfig
+from maglev_env.physics import _kernel
+from maglev_env.physics.engine import CrossingEngine, kernel_available
+from maglev_env.physics.params import PaperBridgeParams
+from maglev_env.physics.simulate import SimulationConfig
 
 needs_numba = pytest.mark.skipif(not kernel_available(), reason="numba is not installed")
 
@@ -76,7 +76,7 @@ def test_woodbury_branch_equals_numpy_path(modes_per_family: int) -> None:
 @needs_numba
 @pytest.mark.parametrize("case", ["bridge-wind", "ground-wind"])
 def test_recorded_crossing_equals_numpy_crossing(case: str) -> None:
-    from maglev_env.simulate import Crossing, Scenario
+    from maglev_env.physics.simulate import Crossing, Scenario
 
     results = []
     for use_kernel in (False, True):

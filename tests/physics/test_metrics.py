@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from maglev_env import iso2631, metrics
-from maglev_env.metrics import (
+from maglev_env.physics import iso2631, metrics
+from maglev_env.physics.metrics import (
     WEIGHTING_MAGNITUDE_TOLERANCE,
     OnlineWeighting,
     acceleration_stats,

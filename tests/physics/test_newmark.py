@@ -1,4 +1,4 @@
-"""Verification of the Newmark-beta integrator (maglev_env.newmark)."""
+"""Verification of the Newmark-beta integrator (maglev_env.physics.newmark)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from maglev_env.newmark import MatrixOrFunction, NewmarkCoefficients, NewmarkIntegrator
+from maglev_env.physics.newmark import MatrixOrFunction, NewmarkCoefficients, NewmarkIntegrator
 
 FloatArray = NDArray[np.float64]
 

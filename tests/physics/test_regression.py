@@ -48,7 +48,7 @@ PATHS = ("compiled", "numpy")
 
 
 def _simulate(case: str, compiled: bool) -> dict[str, Any]:
-    from maglev_env.simulate import Crossing, Scenario
+    from maglev_env.physics.simulate import Crossing, Scenario
 
     crossing = Crossing(Scenario(case=case, speed_kmh=100.0, wind_speed=20.0, seed=0))
     crossing.engine.use_kernel = compiled
@@ -141,7 +141,7 @@ def expected() -> dict[str, Any]:
 
 
 def _path_available(path: str) -> bool:
-    from maglev_env.engine import kernel_available
+    from maglev_env.physics.engine import kernel_available
 
     return path == "numpy" or kernel_available()
 
@@ -165,7 +165,7 @@ def test_env_rollout_matches_record(expected: dict[str, Any], path: str, name: s
 
 
 if __name__ == "__main__":
-    from maglev_env.engine import kernel_available
+    from maglev_env.physics.engine import kernel_available
 
     if not kernel_available():
         sys.exit("recording needs numba (the compiled path is recorded too)")

@@ -9,16 +9,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from maglev_env.bridge import paper_bridge
 from maglev_env.cli import main
-from maglev_env.reproduce import (
+from maglev_env.physics.bridge import paper_bridge
+from maglev_env.physics.simulate import SimulationConfig
+from maglev_env.studies.reproduce import (
     ReproductionGrid,
     integrate_modal,
     load_limit_curve,
     reproduce,
     wind_alone_response,
 )
-from maglev_env.simulate import SimulationConfig
 
 FINDING_IDS = ("1a.", "1b.", "1c.", "1d.", "2a.", "2b.", "3a.", "3b.", "3c.", "4a.", "4b.")
 FINDING_IDS += ("5a.", "5b.", "5c.")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from maglev_env.roughness import (
+from maglev_env.physics.roughness import (
     FRAGuidewayPSD,
     PowerLawPSD,
     RoughnessParams,

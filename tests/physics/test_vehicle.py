@@ -7,8 +7,17 @@ import math
 import numpy as np
 import pytest
 
-from maglev_env.params import LOADED_PAYLOAD_KG, UTM01, VehicleParams
-from maglev_env.vehicle import BOGIE0, HEAVE, PITCH, ROLL, SWAY, YAW, utm01_model, utm01_modes
+from maglev_env.physics.params import LOADED_PAYLOAD_KG, UTM01, VehicleParams
+from maglev_env.physics.vehicle import (
+    BOGIE0,
+    HEAVE,
+    PITCH,
+    ROLL,
+    SWAY,
+    YAW,
+    utm01_model,
+    utm01_modes,
+)
 
 
 def _frequency(name: str, params: VehicleParams = UTM01) -> float:

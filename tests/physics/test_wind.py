@@ -10,7 +10,7 @@ import pytest
 from scipy import integrate, signal
 from scipy.fft import next_fast_len
 
-from maglev_env.wind import (
+from maglev_env.physics.wind import (
     WindField,
     WindParams,
     davenport_cholesky,

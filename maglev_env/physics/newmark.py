@@ -15,9 +15,9 @@ with a0 = 1/(beta dt^2), a1 = gamma/(beta dt), a2 = 1/(beta dt), a3 = 1/(2 beta)
 a4 = gamma/beta - 1, a5 = dt/2 (gamma/beta - 2), a6 = dt (1 - gamma), a7 = gamma dt.
 
 :class:`NewmarkCoefficients` holds these constants; the coupled stepper in
-:mod:`maglev_env.coupled` uses them with its own structured solve. :class:`NewmarkIntegrator`
-is the plain dense version for constant or time-varying matrices, used for the verification of
-the scheme and for small reference problems.
+:mod:`maglev_env.physics.coupled` uses them with its own structured solve.
+:class:`NewmarkIntegrator` is the plain dense version for constant or time-varying matrices,
+used for the verification of the scheme and for small reference problems.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .arrays import FloatArray
+from ..arrays import FloatArray
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,6 @@
-"""The figures of :func:`maglev_env.reproduce.write_outputs`: Figs. 7-14 of Kwon et al. (2008)
-drawn from a :class:`~maglev_env.reproduce.StudyData` with matplotlib on the Agg canvas.
+"""The figures of :func:`maglev_env.studies.reproduce.write_outputs`: Figs. 7-14 of Kwon et al.
+(2008) drawn from a :class:`~maglev_env.studies.reproduce.StudyData` with matplotlib on the Agg
+canvas.
 
 matplotlib is optional (extra ``plots``); it is imported only when a figure is drawn.
 """
@@ -12,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from ..arrays import FloatArray
 from ._reproduce_studies import (
     HUMP_PROMINENCE,
     LOW_BAND_HZ,
@@ -22,7 +24,6 @@ from ._reproduce_studies import (
     _power_exponent,
     _values,
 )
-from .arrays import FloatArray
 
 PLOTS_HINT = "pip install 'maglev_env[plots]'"
 

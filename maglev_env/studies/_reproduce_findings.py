@@ -1,6 +1,6 @@
 """The report's findings: each finding of Kwon et al. (2008) as a :class:`Finding` with the
-numbers of a :class:`~maglev_env.reproduce.StudyData` and a verdict (:func:`_findings`), and the
-other observations on the model's validity (:func:`_observations`).
+numbers of a :class:`~maglev_env.studies.reproduce.StudyData` and a verdict (:func:`_findings`),
+and the other observations on the model's validity (:func:`_observations`).
 """
 
 from __future__ import annotations
@@ -11,6 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..arrays import FloatArray
+from ..physics.bridge import paper_bridge
+from ..physics.metrics import PsdLimitResult, psd_limit_check
+from ..physics.vehicle import utm01_modes
 from ._reproduce_studies import (
     HUMP_BAND_HZ,
     HUMP_PROMINENCE,
@@ -28,10 +32,6 @@ from ._reproduce_studies import (
     _ratio_over_seeds,
     _values,
 )
-from .arrays import FloatArray
-from .bridge import paper_bridge
-from .metrics import PsdLimitResult, psd_limit_check
-from .vehicle import utm01_modes
 
 # DMF level taken as the onset of the hump (10 % above the paper's plateau of about 1.1).
 DMF_ONSET = 1.2

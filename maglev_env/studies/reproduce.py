@@ -12,19 +12,19 @@ The bridge under wind alone (Figs. 9-10) has no vehicle, so it is not a crossing
 
 under the static plus buffeting modal forces F_i (Eq. 6-7) of one simulated wind field (Eq. 12)
 on the nodes a crossing uses, with the aerodynamic damping zeta_aero_i of Eq. 5, by Newmark's
-average-acceleration rule (:class:`~maglev_env.newmark.NewmarkIntegrator`), starting at rest in
-the static mean-wind deflection q_i = F_i,static / w_i^2. The dynamic displacement is the
+average-acceleration rule (:class:`~maglev_env.physics.newmark.NewmarkIntegrator`), starting at
+rest in the static mean-wind deflection q_i = F_i,static / w_i^2. The dynamic displacement is the
 displacement minus that static deflection, as in a crossing's summary.
 
 Definitions used throughout (paper, section 4.2-4.4, unless stated):
 
 - DMF = max |dynamic displacement| / max |static displacement under the vehicle weight| at the same
-  point (:meth:`~maglev_env.simulate.CrossingResult.summary`); with wind the static mean-wind
-  deflection is removed from the dynamic displacement first.
+  point (:meth:`~maglev_env.physics.simulate.CrossingResult.summary`); with wind the static
+  mean-wind deflection is removed from the dynamic displacement first.
 - Peak and RMS cabin vertical acceleration are taken at the cabin centre while the vehicle centre
   is over the deck, 0 <= x <= L, in every case (on the ground too), so that the 2 x 100 m of rigid
   approach and exit, the same in all cases, do not dilute the difference between ground and bridge.
-- PSDs are one-sided Welch estimates (:func:`~maglev_env.metrics.one_sided_psd`) of the same
+- PSDs are one-sided Welch estimates (:func:`~maglev_env.physics.metrics.one_sided_psd`) of the same
   section.
 
 matplotlib is optional (extra ``plots``); it is imported only when figures are drawn.
@@ -39,7 +39,8 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
+from .. import __version__
+from ..arrays import FloatArray
 from ._reproduce_figures import FIG9_WINDOW_S as FIG9_WINDOW_S
 from ._reproduce_figures import PLOTS_HINT as PLOTS_HINT
 from ._reproduce_figures import PSD_PLOT_HZ as PSD_PLOT_HZ
@@ -70,7 +71,6 @@ from ._reproduce_studies import HUMP_BAND_HZ as HUMP_BAND_HZ
 from ._reproduce_studies import HUMP_PROMINENCE as HUMP_PROMINENCE
 from ._reproduce_studies import HUMP_VALLEY_FROM_HZ as HUMP_VALLEY_FROM_HZ
 from ._reproduce_studies import LOW_BAND_HZ as LOW_BAND_HZ
-from .arrays import FloatArray
 
 __all__ = [
     "FULL_SPEEDS_KMH",
@@ -199,7 +199,7 @@ def write_outputs(
     findings, _ = _findings(data, limit_curve)
 
     stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    command = command_line or "(called from Python: maglev_env.reproduce.reproduce)"
+    command = command_line or "(called from Python: maglev_env.studies.reproduce.reproduce)"
     lines = [
         "# Reproduction of Kwon et al. (2008), section 4 (Figs. 7-14)",
         "",

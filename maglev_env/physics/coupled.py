@@ -6,7 +6,7 @@ displacements are d = G(t) X - r with
 
     G(t) = [-Phi(t) | E],
 
-E = [ez; ey] the constant vehicle-side map (:class:`~maglev_env.vehicle.VehicleModel`) and
+E = [ez; ey] the constant vehicle-side map (:class:`~maglev_env.physics.vehicle.VehicleModel`) and
 Phi(t) (2 n_c x n) the guideway motion per unit modal coordinate under each magnet: vertical rows
 phi_z(x_j) + (e + e_j) phi_t(x_j) (track eccentricity e plus the magnet's lateral offset), lateral
 rows phi_y(x_j), at x_j = x_vehicle + a_j. This is Appendix B in factored form:
@@ -52,7 +52,7 @@ from typing import Any
 
 import numpy as np
 
-from .arrays import FloatArray
+from ..arrays import FloatArray
 from .bridge import ModalBridge
 from .newmark import NewmarkCoefficients
 from .vehicle import VehicleModel

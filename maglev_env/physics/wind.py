@@ -61,7 +61,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.fft import irfft, next_fast_len
 
-from .arrays import FloatArray
+from ..arrays import FloatArray
 
 VON_KARMAN = 0.4
 

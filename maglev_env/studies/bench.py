@@ -70,8 +70,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from .params import PaperBridgeParams
-from .simulate import Scenario, SimulationConfig, simulate
+from ..physics.params import PaperBridgeParams
+from ..physics.simulate import Scenario, SimulationConfig, simulate
 
 ENV_ID = "MaglevBridge-v0"
 VECTOR_SIZES = (1, 16, 64, 256)
@@ -453,7 +453,7 @@ def _ppo_child(rollouts: int) -> None:
 def _ppo_processes(count: int, rollouts: int) -> list[float] | None:
     """PPO fps of ``count`` processes started together (one torch and one numba thread each)."""
     env = dict(os.environ, OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1", MKL_NUM_THREADS="1")
-    code = f"from maglev_env.bench import _ppo_child; _ppo_child({rollouts})"
+    code = f"from maglev_env.studies.bench import _ppo_child; _ppo_child({rollouts})"
     procs = [
         subprocess.Popen(
             [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env

@@ -1,4 +1,4 @@
-"""Compiled physics steps (numba) for :class:`~maglev_env.engine.CrossingEngine` and
+"""Compiled physics steps (numba) for :class:`~maglev_env.physics.engine.CrossingEngine` and
 :class:`~maglev_env.task.SuspensionTask`.
 
 The same arithmetic as the numpy path (``CrossingEngine.inputs``, ``CrossingEngine.force`` and

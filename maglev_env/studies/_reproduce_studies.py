@@ -1,6 +1,6 @@
 """The study grid and its runs: :class:`ReproductionGrid`, the bridge under wind alone and
 :func:`run_studies`, which fills a :class:`StudyData`, and the aggregates over seeds that the
-figures and the findings of :mod:`maglev_env.reproduce` read from it.
+figures and the findings of :mod:`maglev_env.studies.reproduce` read from it.
 """
 
 from __future__ import annotations
@@ -14,14 +14,14 @@ from typing import Any
 
 import numpy as np
 
-from .aero import aerodynamic_damping_ratios, bridge_modal_wind_forces
-from .arrays import FloatArray
-from .bridge import ModalBridge, paper_bridge
-from .metrics import one_sided_psd
-from .newmark import NewmarkCoefficients, NewmarkIntegrator
-from .simulate import MAX_SPEED_KMH, Crossing, CrossingResult, Scenario, SimulationConfig
-from .vehicle import HEAVE
-from .wind import node_positions, simulate_wind_field
+from ..arrays import FloatArray
+from ..physics.aero import aerodynamic_damping_ratios, bridge_modal_wind_forces
+from ..physics.bridge import ModalBridge, paper_bridge
+from ..physics.metrics import one_sided_psd
+from ..physics.newmark import NewmarkCoefficients, NewmarkIntegrator
+from ..physics.simulate import MAX_SPEED_KMH, Crossing, CrossingResult, Scenario, SimulationConfig
+from ..physics.vehicle import HEAVE
+from ..physics.wind import node_positions, simulate_wind_field
 
 FULL_SPEEDS_KMH = (40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0, 110.0, 120.0, 130.0, 140.0, 150.0)
 """Vehicle speeds of the full grid (km/h): the paper's range, roughly 40-150 km/h."""
@@ -166,7 +166,7 @@ def integrate_modal(
     """Integrate uncoupled mass-normalised modes under tabulated modal forces.
 
     Solves q_i'' + 2 zeta_i w_i q_i' + w_i^2 q_i = F_i(t) (Kwon et al. 2008, Eq. 2 with unit modal
-    mass) with :class:`~maglev_env.newmark.NewmarkIntegrator` (average acceleration) on the
+    mass) with :class:`~maglev_env.physics.newmark.NewmarkIntegrator` (average acceleration) on the
     diagonal system, from q(0) = q0 at rest. F is linear between the samples ``force_t``.
 
     Args:

@@ -26,7 +26,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.linalg
 
-from .arrays import FloatArray
+from ..arrays import FloatArray
 from .params import VehicleParams
 
 UTM01_DOF_NAMES: tuple[str, ...] = (

@@ -46,7 +46,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import fft, integrate
 
-from .arrays import FloatArray
+from ..arrays import FloatArray
 
 IntArray = NDArray[np.intp]
 

@@ -24,11 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .arrays import FloatArray
+from ..arrays import FloatArray
+from ..fileio import atomic_path
 from .bridge import ModalBridge
 from .coupled import CoupledState
 from .engine import CrossingEngine, check_time_step, max_time_step
-from .fileio import atomic_path
 from .metrics import ride_summary
 from .params import (
     MAX_SPEED_KMH,
@@ -56,7 +56,8 @@ RIDE_KEYS = (
     "cabin_vertical_vdv",
     "cabin_lateral_vdv",
 )
-"""ISO 2631-1 and Sperling figures of the cabin centre added to the summary (maglev_env.metrics)."""
+"""ISO 2631-1 and Sperling figures of the cabin centre added to the summary
+(maglev_env.physics.metrics)."""
 
 __all__ = [
     "CASES",
@@ -89,7 +90,7 @@ class SimulationConfig:
             along mode shapes Phi (1/m per unit modal coordinate). Default False as the
             paper's Appendix B, whose C(t) and K(t) keep Phi q' only; True adds the
             non-symmetric stiffness term G^T diag(c_p) [-V dPhi/dx | 0] to K(t), solved
-            implicitly (:mod:`maglev_env.coupled`).
+            implicitly (:mod:`maglev_env.physics.coupled`).
         min_steps_per_period: accuracy guard for dt (Newmark period error (w dt)^2/12: 3.3 % at
             10 steps per period).
         max_steps: most physics steps of one crossing (route length / speed / dt_s), checked
@@ -145,7 +146,7 @@ class Scenario:
         speed_kmh: vehicle speed (km/h), in [MIN_SPEED_KMH, MAX_SPEED_KMH] = [1, 200].
         wind_speed: mean wind speed at deck height (m/s), in [0, wind.max_mean_speed_m_s];
             ignored (taken as 0) in the cases without wind. Speeds below
-            :data:`~maglev_env.wind.CALM_WIND_M_S` (1e-6 m/s) are calm: taken as 0.
+            :data:`~maglev_env.physics.wind.CALM_WIND_M_S` (1e-6 m/s) are calm: taken as 0.
         seed: seed of the roughness and wind samples (integer >= 0).
     """
 

@@ -9,7 +9,7 @@ At reset, what depends only on time along the member's trajectory is tabulated o
 time grid: the along-wind fluctuation at the vehicle, u(x(t_k), t_k), and the modal bridge wind
 forces F_i(t_k) (Eq. 7). A physics step then needs only index arithmetic and gathers on these
 tables, the roughness profile (Eq. 11) and the mode shapes, for the whole batch at once.
-:class:`~maglev_env.simulate.Crossing` is this engine with one member and zero control.
+:class:`~maglev_env.physics.simulate.Crossing` is this engine with one member and zero control.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..arrays import FloatArray, IndexArray
 from .aero import VehicleAerodynamics, aerodynamic_damping_ratios, bridge_modal_wind_forces
-from .arrays import FloatArray, IndexArray
 from .bridge import ModalBridge, paper_bridge
 from .coupled import CoupledState, CoupledSystem
 from .params import check_speed_kmh
@@ -85,7 +85,8 @@ class CrossingEngine:
     """Batch of crossings on one route, stepped together.
 
     Args:
-        config: a :class:`~maglev_env.simulate.SimulationConfig` (time step, route, components).
+        config: a :class:`~maglev_env.physics.simulate.SimulationConfig` (time step, route,
+            components).
         on_bridge: the flexible bridge (True) or a rigid guideway of the same length (False).
         batch_size: number of members.
         bridge: modal data (default: the paper's bridge from ``config.bridge``).
@@ -445,7 +446,7 @@ class CrossingEngine:
     ) -> dict[str, FloatArray]:
         """Advance every member ``n_sub`` physics steps under held ``control`` (B, 2nc) in N.
 
-        Uses the compiled kernel (:mod:`maglev_env._kernel`) when numba is installed (or as
+        Uses the compiled kernel (:mod:`maglev_env.physics._kernel`) when numba is installed (or as
         ``use_kernel`` says), else the numpy path; both give the same result to round-off.
         Returns the inputs at the final time: ``phi``, ``irregularity``, ``irregularity_rate``,
         ``wind_u``.

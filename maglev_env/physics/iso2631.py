@@ -46,7 +46,7 @@ Comfort scale. ISO 2631-1 Annex C gives overlapping bands of a_w (m/s^2); :func:
 resolves the overlaps by the lower-bound convention (the most severe band whose lower bound the
 value reaches), so it picks the more severe grade where the scale is ambiguous.
 
-:mod:`maglev_env.metrics` re-exports every public name of this module.
+:mod:`maglev_env.physics.metrics` re-exports every public name of this module.
 """
 
 from __future__ import annotations
@@ -60,8 +60,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._checks import finite_array, finite_scalar
-from .arrays import FloatArray
+from .._checks import finite_array, finite_scalar
+from ..arrays import FloatArray
 
 __all__ = [
     "FS_MAX_HZ",

@@ -4,8 +4,8 @@ All inputs are SI (accelerations in m/s^2, frequencies in Hz, times in s) unless
 otherwise; Sperling's formula is defined in cm/s^2 and the conversion is done inside.
 
 The ISO 2631-1 weightings (Wk, Wd: analog response, discrete filter, a_w, VDV, a_v and the comfort
-label) are in :mod:`maglev_env.iso2631`; this module re-exports them, so that every ride metric is
-importable from here.
+label) are in :mod:`maglev_env.physics.iso2631`; this module re-exports them, so that every
+ride metric is importable from here.
 
 Sperling's ride index (Sperling and Betzhold 1956, "Beitrag zur Beurteilung des Fahrkomforts in
 Schienenfahrzeugen", Glasers Annalen 80; spectral form as in Garg and Dukkipati, Dynamics of
@@ -25,7 +25,7 @@ curve; without the factor W_z would be 1 - 2^-0.15 = 10 % low everywhere.
 
 Ride-quality scale. :func:`sperling_label` treats each mark of the scale as the upper limit of its
 grade, so it picks the more severe grade where the scale is ambiguous (as
-:func:`~maglev_env.iso2631.comfort_label` does for ISO 2631-1 Annex C).
+:func:`~maglev_env.physics.iso2631.comfort_label` does for ISO 2631-1 Annex C).
 """
 
 from __future__ import annotations
@@ -38,8 +38,8 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._checks import finite_array, finite_scalar, positive_scalar, signal_1d
-from .arrays import FloatArray
+from .._checks import finite_array, finite_scalar, positive_scalar, signal_1d
+from ..arrays import FloatArray
 
 # The ISO 2631-1 names stay importable from here (explicit re-exports).
 from .iso2631 import FS_MAX_HZ as FS_MAX_HZ

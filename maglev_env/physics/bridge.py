@@ -73,7 +73,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .arrays import FloatArray
+from ..arrays import FloatArray
 from .params import PaperBridgeParams
 
 GRID_POINTS = 2001
@@ -714,7 +714,7 @@ def _from_csv(path: Path) -> ModalBridge:
 def paper_bridge(params: PaperBridgeParams | None = None) -> ModalBridge:
     """The 128 + 404 + 128 m suspension bridge of the paper (section 4.1, Table 1).
 
-    Shapes and frequencies as documented in :class:`~maglev_env.params.PaperBridgeParams`.
+    Shapes and frequencies as documented in :class:`~maglev_env.physics.params.PaperBridgeParams`.
     Mode order: per family (vertical, transverse, torsional), k = 1, 2, ...; with the default two
     modes per family: V1 sym 0.254 Hz, V2 anti 0.205 Hz, L1 sym 0.223 Hz, L2 anti 0.560 Hz,
     T1 sym 1.008 Hz, T2 anti 1.843 Hz.

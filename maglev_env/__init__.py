@@ -54,9 +54,9 @@ from .physics import (
 )
 from .physics import simulate as _simulate_module
 
-for _module in (aero, bridge, coupled, engine, iso2631, metrics, newmark, params, roughness):
-    _sys.modules.setdefault(f"{__name__}.{_module.__name__.rsplit('.', 1)[1]}", _module)
-for _module in (vehicle, wind, _simulate_module):
+_EARLIER_NAMES = (aero, bridge, coupled, engine, iso2631, metrics, newmark, params, roughness,
+                  _simulate_module, vehicle, wind)  # fmt: skip
+for _module in _EARLIER_NAMES:
     _sys.modules.setdefault(f"{__name__}.{_module.__name__.rsplit('.', 1)[1]}", _module)
 del _module
 

@@ -713,7 +713,8 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                 for k in range(npr):
                     for i in range(n):
                         phi_l[k, i] = phi[k, i] / lam[b, i]
-                        psi_l[k, i] = psi[k, i] / lam[b, i]
+                        if use_conv:  # else psi_l is phi_l
+                            psi_l[k, i] = psi[k, i] / lam[b, i]
                 for k in range(npr):
                     for kk in range(npr):
                         acc = 0.0

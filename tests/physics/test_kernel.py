@@ -62,11 +62,15 @@ def test_kernel_equals_numpy_path(on_bridge: bool, include_rate: bool) -> None:
 
 
 @needs_numba
-@pytest.mark.parametrize("modes_per_family", [4, 8])
-def test_woodbury_branch_equals_numpy_path(modes_per_family: int) -> None:
+@pytest.mark.parametrize(("modes_per_family", "convective"), [(4, False), (8, False), (4, True)])
+def test_woodbury_branch_equals_numpy_path(modes_per_family: int, convective: bool) -> None:
     # 12 and 24 bridge modes: as many as or more than the 2 nc = 12 primary elements, where the
-    # kernel solves the bridge block by the Woodbury identity (fewer: the n x n system).
-    cfg = SimulationConfig(bridge=PaperBridgeParams(modes_per_family=modes_per_family))
+    # kernel solves the bridge block by the Woodbury identity (fewer: the n x n system); with
+    # the convective rail rate the identity takes Psi = Phi + diag(c_p / D) Phi_t on one side.
+    cfg = SimulationConfig(
+        bridge=PaperBridgeParams(modes_per_family=modes_per_family),
+        include_convective_rate=convective,
+    )
     ref = _assert_kernel_matches_numpy(cfg, on_bridge=True)
     n = ref.system.n_bridge
     assert n == 3 * modes_per_family and n >= ref.system.n_primary

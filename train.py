@@ -4,9 +4,13 @@
     python train.py --algo sac --env-id MaglevGround-v1 --total-timesteps 200000 --seed 1
     python train.py --env-kwargs '{"wind_speed": [0, 30]}' --out runs/windy
     python train.py --set learning_rate=3e-4 --set policy_kwargs.net_arch.pi=[64,64]
+    python train.py --schedule agents/schedules/wind.yml --out runs/scheduled_seed0
 
 The logic is in agents/training.py; hyperparameters in agents/hyperparams/ALGO.yml (``--set``
-overrides one; config.yml records what was set).
+overrides one; config.yml records what was set). ``--schedule PLAN`` trains one expert per wind
+regime side by side and blends them by the estimated crosswind (agents/scheduled.py): the plan
+names the algorithm, environment and hyperparameter file, and --seed, --set, --env-kwargs,
+--total-timesteps, --n-envs and --threads apply to every expert.
 Every argument is checked before anything is written (bad ones: one line, exit status 2).
 SIGINT (Ctrl-C) or SIGTERM stops the training, saves the model so far and exits with status 130
 or 143 without the benchmark.
@@ -31,8 +35,8 @@ from agents.training import (
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--algo", choices=ALGOS, default="ppo", help="algorithm (default ppo)")
-    p.add_argument("--env-id", choices=ENV_IDS, default="MaglevBridge-v1")
+    p.add_argument("--algo", choices=ALGOS, default=None, help="algorithm (default ppo)")
+    p.add_argument("--env-id", choices=ENV_IDS, default=None, help="default MaglevBridge-v1")
     p.add_argument(
         "--env-kwargs",
         default="{}",
@@ -76,6 +80,20 @@ def _parser() -> argparse.ArgumentParser:
         help="skip the benchmark against passive after training",
     )
     p.add_argument("--benchmark-episodes", type=int, default=3)
+    p.add_argument(
+        "--schedule",
+        type=Path,
+        default=None,
+        metavar="PLAN",
+        help="train the experts of a wind schedule plan (YAML, e.g. agents/schedules/wind.yml) "
+        "side by side into --out, then benchmark their blend",
+    )
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=2,
+        help="with --schedule: experts trained at a time, each in its own process (default 2)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--verbose", type=int, default=0)
     p.add_argument(
@@ -112,9 +130,19 @@ def main(argv: list[str] | None = None) -> int:
         return _error(f"--threads must be >= 1, got {args.threads}")
     if args.benchmark_episodes < 1:
         return _error(f"--benchmark-episodes must be >= 1, got {args.benchmark_episodes}")
+    if args.schedule is not None:
+        for option, value in (
+            ("--algo", args.algo),
+            ("--env-id", args.env_id),
+            ("--config", args.config),
+        ):
+            if value is not None:
+                return _error(f"{option} is set by the plan with --schedule (got {value})")
+        if args.jobs < 1:
+            return _error(f"--jobs must be >= 1, got {args.jobs}")
     targs = TrainArgs(
-        algo=args.algo,
-        env_id=args.env_id,
+        algo=args.algo or "ppo",
+        env_id=args.env_id or "MaglevBridge-v1",
         env_kwargs=env_kwargs,
         total_timesteps=args.total_timesteps,
         n_envs=args.n_envs,
@@ -128,7 +156,12 @@ def main(argv: list[str] | None = None) -> int:
         overrides=overrides,
     )
     try:
-        out = train(targs)
+        if args.schedule is not None:
+            from agents.scheduled import train_scheduled
+
+            out = train_scheduled(args.schedule, targs, jobs=args.jobs)
+        else:
+            out = train(targs)
     except TrainingInterrupted as exc:
         print(f"train.py: {exc}; no benchmark", file=sys.stderr)
         return exc.exit_code

@@ -374,6 +374,60 @@ def sb3_spec(name: str, path: str | Path) -> ControllerSpec:
     return ControllerSpec(name, factory, env_kwargs, desc)
 
 
+def scheduled_spec(name: str, folder: str | Path) -> ControllerSpec:
+    """A scheduled run folder (``schedule.yml``, :mod:`agents.scheduled`): its experts blended
+    by the estimated mean crosswind, behind the shield they were trained with."""
+    from maglev_env.control.schedule import ScheduledController, WindSchedule
+
+    from .scheduled import read_schedule
+
+    try:
+        schedule, runs, _ = read_schedule(folder)
+    except (ValueError, OSError) as exc:
+        raise BenchmarkError(str(exc)) from None
+    experts = [sb3_spec(f"{name}/{expert}", run) for expert, run in runs]
+    envs = {repr(sorted(e.env_kwargs.items())) for e in experts}
+    if len(envs) > 1:
+        raise BenchmarkError(f"the experts of {folder} differ in their environment options")
+    factories = [e.make for e in experts if isinstance(e.make, _SB3Factory)]
+    if len(factories) != len(experts) or any(f.base is not None for f in factories):
+        raise BenchmarkError(f"the experts of {folder} must be SB3 models without a base")
+    if len({repr(f.shield) for f in factories}) > 1:
+        raise BenchmarkError(f"the experts of {folder} differ in their shield")
+    shield = factories[0].shield
+    # The experts act unshielded; the one shield filters the blended action.
+    bare = [_SB3Factory(f.name, f.model, f.vecnorm, f.algo) for f in factories]
+    for b, f in zip(bare, factories, strict=True):
+        b.controller = f.controller  # loaded once, by sb3_spec
+
+    def make(config: TaskConfig) -> Controller:
+        try:
+            wind = WindSchedule(config, schedule)
+        except ValueError as exc:
+            raise ControllerUnavailable(f"the schedule cannot run: {exc}") from None
+        ctrl: Controller = ScheduledController([f(config) for f in bare], wind, name=name)
+        if shield is not None:
+            ctrl = ShieldedController(ctrl, Shield(config, shield), name=name)
+        return ctrl
+
+    anchors = ", ".join(
+        f"{e} at {a:g} m/s" for (e, _), a in zip(runs, schedule.anchors_ms, strict=True)
+    )
+    desc = f"{folder}: experts {anchors}, blended by the estimated mean crosswind"
+    if shield is not None:
+        desc += f", trained with the {shield.guard} shield (band {shield.band})"
+    return ControllerSpec(name, make, dict(experts[0].env_kwargs), desc)
+
+
+def model_spec(name: str, path: str | Path) -> ControllerSpec:
+    """A run folder or model file: a scheduled run folder or one SB3 model."""
+    from .scheduled import SCHEDULE_FILE
+
+    if Path(path).is_dir() and (Path(path) / SCHEDULE_FILE).is_file():
+        return scheduled_spec(name, path)
+    return sb3_spec(name, path)
+
+
 def _model_paths(text: str) -> list[str]:
     """``PATH``, ``PATH1+PATH2+...`` or a glob pattern: the model paths, sorted for a glob."""
     import glob
@@ -397,9 +451,15 @@ def seed_specs(name: str, paths: Sequence[str | Path]) -> list[ControllerSpec]:
     its config.yml, else its position), grouped under ``name``."""
     specs = []
     for k, path in enumerate(paths):
-        _, _, config = resolve_model(path)
+        from .scheduled import SCHEDULE_FILE
+
+        record = Path(path) / SCHEDULE_FILE
+        if record.is_file():
+            config: Path | None = record
+        else:
+            _, _, config = resolve_model(path)
         seed = _load_yaml(config).get("seed", k) if config is not None else k
-        member = sb3_spec(f"{name}/s{seed}", path)
+        member = model_spec(f"{name}/s{seed}", path)
         member.group = name
         specs.append(member)
     env = {repr(sorted(s.env_kwargs.items())) for s in specs}
@@ -469,7 +529,7 @@ def parse_controllers(text: str) -> list[ControllerSpec]:
                         raise BenchmarkError(f"controller {member.name!r} is listed twice")
                     specs.append(member)
                 continue
-            spec = sb3_spec(name, paths[0])
+            spec = model_spec(name, paths[0])
         elif item in BUILTIN:
             spec = BUILTIN[item]()
         else:

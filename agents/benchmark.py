@@ -152,14 +152,17 @@ from ._benchmark_specs import (
     _load_yaml,
     _SB3Factory,
     make_scenario,
+    model_spec,
     parse_controllers,
     parse_scenarios,
     passive_spec,
     resolve_model,
     sb3_spec,
+    scheduled_spec,
     seed_specs,
     shielded_spec,
 )
+from .scheduled import SCHEDULE_FILE
 
 __all__ = [
     "BOOTSTRAP_REPS",
@@ -202,6 +205,7 @@ __all__ = [
     "main",
     "make_scenario",
     "markdown_table",
+    "model_spec",
     "parse_controllers",
     "parse_scenarios",
     "passive_spec",
@@ -213,6 +217,7 @@ __all__ = [
     "resolve_model",
     "run_episode",
     "sb3_spec",
+    "scheduled_spec",
     "seed_interval",
     "seed_specs",
     "shielded_spec",
@@ -419,6 +424,8 @@ def benchmark_run(
     scenario; writes the outputs to ``out`` (default RUN/benchmark, replaced) and returns the
     markdown table."""
     run = Path(run_dir)
+    if (run / SCHEDULE_FILE).is_file():
+        return _benchmark_scheduled(run, episodes, seed, out, env_kwargs)
     config = run / "config.yml"
     if not config.is_file():
         raise BenchmarkError(f"{run} has no config.yml")
@@ -445,6 +452,42 @@ def benchmark_run(
     )
     head = (
         f"Benchmark on {scenario.name}, seeds {seed}..{seed + episodes - 1} (files in {out_path}):"
+    )
+    notes = [f"unavailable: {u['controller']}: {u['error']}" for u in result.unavailable]
+    return "\n\n".join([head, result.markdown_table(), *notes])
+
+
+def _benchmark_scheduled(
+    run: Path,
+    episodes: int,
+    seed: int,
+    out: str | Path | None,
+    env_kwargs: Mapping[str, Any] | None,
+) -> str:
+    """benchmark_run of a scheduled run folder: the schedule against passive, skyhook and LQG
+    on the plan's scenarios (default: the benchmark's default scenarios)."""
+    from .scheduled import read_schedule
+
+    try:
+        _, _, record = read_schedule(run)
+    except ValueError as exc:
+        raise BenchmarkError(str(exc)) from None
+    scenarios = parse_scenarios(record.get("scenarios") or DEFAULT_SCENARIOS)
+    specs = [*parse_controllers("passive,skyhook,lqr"), scheduled_spec("scheduled", run)]
+    out_path = Path(out) if out is not None else run / "benchmark"
+    result = benchmark(
+        specs,
+        scenarios,
+        episodes,
+        seed,
+        out_path,
+        overwrite=True,
+        env_kwargs=dict(env_kwargs or {}),
+        command=f"agents.benchmark.benchmark_run({str(run)!r}, episodes={episodes}, seed={seed})",
+    )
+    head = (
+        f"Benchmark on {', '.join(sc.name for sc in scenarios)}, seeds {seed}..."
+        f"{seed + episodes - 1} (files in {out_path}):"
     )
     notes = [f"unavailable: {u['controller']}: {u['error']}" for u in result.unavailable]
     return "\n\n".join([head, result.markdown_table(), *notes])

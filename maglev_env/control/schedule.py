@@ -1,0 +1,214 @@
+"""Gain scheduling of several controllers on the mean crosswind the vehicle estimates.
+
+Each expert is a controller made for one wind regime (a policy trained in calm air, another in
+wind). The applied action blends the two experts whose anchor wind speeds bracket the estimated
+mean crosswind U_hat, linearly in U_hat (gain scheduling: Rugh and Shamma 2000, "Research on
+gain scheduling", Automatica 36(10), 1401-1425; the same blend the LQG controller uses between
+its ride and gap designs):
+
+    a = sum_k w_k(U_hat) a_k,    w: piecewise-linear hat functions on the anchors
+
+(below the first anchor the first expert acts alone, above the last the last one).
+
+U_hat is what the vehicle can compute on board: the Kalman filter's rolling moment on the cabin
+(``observation="estimate"``, the third channel of ``est_wind``, :mod:`maglev_env.estimation`)
+low-passed with the time constant ``tau_s`` (the gusts average out, the mean load stays), then
+mapped to the mean crosswind whose quasi-steady rolling moment at the measured running speed
+(channel ``speed``) it is (Eq. 8-9 of Kwon et al. 2008, the cabin's coefficient table of
+:class:`~maglev_env.physics.aero.VehicleAerodynamics`). The rolling moment is the wind load the
+filter sees best: it tilts the cabin on its secondary springs, which the gap sensors and the
+roll gyro measure, while with heave-only control the mean side force is carried by the
+guidance magnets where no sensor sees it (measured at 10-30 m/s on the ground: the filtered
+estimate within 0.1-4 % of the model's mean moment, that of the side force 0-1 % of it). The moment
+grows monotonically with the crosswind at every running speed, so the map is inverted by
+interpolation on a grid of wind speeds.
+
+Every expert acts on every step, so that experts with a state (a filter, a base controller)
+stay current when the blend hands over to them.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import numbers
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..arrays import FloatArray
+from ..physics.aero import VehicleAerodynamics
+from ..task import TaskConfig
+from .residual import Controller
+from .skyhook import ObservationLayout, as_batch
+
+DEFAULT_SCHEDULE_TAU_S = 1.0
+"""Low-pass time constant of the moment estimate (s). Measured with LQG at 60 and 140 km/h in
+10 m/s: the wind estimate passes 5 m/s 1.2-1.3 s after the start and stays above 8.7 m/s from
+3 s on (3 s: 2.4 s, and above 6.2 m/s); in calm air it stays at 0. The gusts' effect on the
+filtered moment is small because the Kalman filter's wind states already follow only the
+slow part of the load (:mod:`maglev_env.estimation`)."""
+
+WIND_GRID_MS = np.linspace(0.0, 60.0, 241)
+"""Mean crosswinds (m/s) of the moment map's inversion (0.25 m/s apart)."""
+
+ROLL = 2  # the rolling moment in ``est_wind`` (side force, lift, roll, yaw moment)
+
+
+@dataclass(frozen=True)
+class ScheduleSpec:
+    """The wind schedule of a :class:`ScheduledController`, checked.
+
+    Attributes:
+        anchors_ms: the mean crosswind (m/s) each expert is made for, increasing, one per
+            expert, at least two; between two anchors the action blends linearly.
+        tau_s: low-pass time constant of the moment estimate (s), in (0, 60].
+    """
+
+    anchors_ms: tuple[float, ...]
+    tau_s: float = DEFAULT_SCHEDULE_TAU_S
+
+    def __post_init__(self) -> None:
+        anchors = self.anchors_ms
+        if not isinstance(anchors, tuple) or len(anchors) < 2:
+            raise ValueError(
+                f"schedule anchors_ms must be a tuple of at least two wind speeds, got {anchors!r}"
+            )
+        for value in anchors:
+            if not _real(value) or not 0.0 <= float(value) <= float(WIND_GRID_MS[-1]):
+                raise ValueError(
+                    f"schedule anchors_ms must be wind speeds in [0, {WIND_GRID_MS[-1]:g}] m/s, "
+                    f"got {anchors!r}"
+                )
+        if any(b <= a for a, b in itertools.pairwise(anchors)):
+            raise ValueError(f"schedule anchors_ms must increase strictly, got {anchors!r}")
+        if not _real(self.tau_s) or not 0.0 < float(self.tau_s) <= 60.0:
+            raise ValueError(f"schedule tau_s must be in (0, 60] s, got {self.tau_s!r}")
+
+    @classmethod
+    def parse(cls, value: Any) -> ScheduleSpec:
+        """From a mapping ``{anchors_ms: [...], tau_s: ...}`` (a run's ``schedule.yml``)."""
+        if isinstance(value, ScheduleSpec):
+            return value
+        if not isinstance(value, Mapping):
+            raise ValueError(f"schedule must be a mapping with anchors_ms, got {value!r}")
+        unknown = set(value) - {"anchors_ms", "tau_s"}
+        if unknown:
+            raise ValueError(f"schedule has unknown key(s) {sorted(unknown)}")
+        if "anchors_ms" not in value:
+            raise ValueError("schedule needs anchors_ms (the wind speed of each expert)")
+        anchors = value["anchors_ms"]
+        if not isinstance(anchors, (list, tuple)):
+            raise ValueError(f"schedule anchors_ms must be a list, got {anchors!r}")
+        return cls(tuple(anchors), value.get("tau_s", DEFAULT_SCHEDULE_TAU_S))
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"anchors_ms": [float(a) for a in self.anchors_ms], "tau_s": float(self.tau_s)}
+
+
+def _real(value: object) -> bool:
+    return (
+        isinstance(value, numbers.Real)
+        and not isinstance(value, bool)
+        and math.isfinite(float(value))
+    )
+
+
+class WindSchedule:
+    """The estimated mean crosswind and the experts' weights, per member.
+
+    Args:
+        config: the task configuration of the observations (``observation="estimate"``).
+        spec: anchors and time constant.
+    """
+
+    def __init__(self, config: TaskConfig, spec: ScheduleSpec) -> None:
+        if config.observation != "estimate":
+            raise ValueError(
+                f"observation must be 'estimate' for a wind schedule (it reads the estimated "
+                f"wind moment on the cabin), got {config.observation!r}"
+            )
+        self.spec = spec
+        self.layout = ObservationLayout.from_config(config)
+        sim = config.simulation
+        self.aero = VehicleAerodynamics(sim.vehicle_aero, sim.wind.air_density_kg_m3)
+        self.alpha = 1.0 - math.exp(-config.control_dt / float(spec.tau_s))
+        self.anchors = np.asarray(spec.anchors_ms, dtype=float)
+        self.moment: FloatArray | None = None  # low-passed |rolling moment| (N m), per member
+        self.wind_ms: FloatArray | None = None  # the last estimate (m/s), per member
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        """Forget the filtered moment (of the masked members): it restarts from the next
+        estimate."""
+        if mask is None or self.moment is None:
+            self.moment = None
+            return
+        self.moment[np.asarray(mask, dtype=bool)] = np.nan
+
+    def update(self, obs: FloatArray) -> FloatArray:
+        """Filter the moment of a batch of observations (B, size); the wind (m/s) (B,)."""
+        start, _, scale = self.layout.slices["est_wind"]
+        moment = np.abs(obs[:, start + ROLL] * scale)
+        if self.moment is None or self.moment.shape != moment.shape:
+            self.moment = np.full(moment.shape, np.nan)
+        fresh = np.isnan(self.moment)
+        self.moment = np.where(fresh, moment, self.moment + self.alpha * (moment - self.moment))
+        s0, _, s_scale = self.layout.slices["speed"]
+        speed_ms = np.maximum(obs[:, s0] * s_scale, 1.0) / 3.6
+        self.wind_ms = np.array(
+            [self.wind_for(m, v) for m, v in zip(self.moment, speed_ms, strict=True)]
+        )
+        return self.wind_ms
+
+    def wind_for(self, moment_nm: float, speed_ms: float) -> float:
+        """The mean crosswind (m/s) whose quasi-steady rolling moment at ``speed_ms`` has the
+        magnitude ``moment_nm`` (Eq. 8-9), clipped to the grid."""
+        table = np.abs(self.aero.forces(WIND_GRID_MS, speed_ms)[:, ROLL])
+        return float(np.interp(moment_nm, table, WIND_GRID_MS))
+
+    def weights(self, wind_ms: FloatArray) -> FloatArray:
+        """(B, K) blend weights of the K experts for winds (B,): hat functions on the
+        anchors, each row summing to 1."""
+        k = self.anchors.size
+        eye = np.eye(k)
+        return np.stack([np.interp(wind_ms, self.anchors, eye[j]) for j in range(k)], axis=-1)
+
+
+class ScheduledController:
+    """Experts blended by the estimated mean crosswind (module docstring).
+
+    Args:
+        experts: one controller per anchor of ``schedule``, in the anchors' order.
+        schedule: the :class:`WindSchedule` of the task configuration.
+        name: label.
+    """
+
+    def __init__(
+        self, experts: Sequence[Controller], schedule: WindSchedule, name: str = "scheduled"
+    ) -> None:
+        if len(experts) != schedule.anchors.size:
+            raise ValueError(
+                f"experts must be one per schedule anchor ({schedule.anchors.size}), "
+                f"got {len(experts)}"
+            )
+        self.experts = list(experts)
+        self.schedule = schedule
+        self.name = name
+        self.last_weights: FloatArray | None = None
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        batch, single = as_batch(np.asarray(obs, dtype=np.float64), self.schedule.layout)
+        weights = self.schedule.weights(self.schedule.update(batch))
+        self.last_weights = weights
+        actions = [np.asarray(e.act(obs), dtype=np.float64) for e in self.experts]
+        stacked = np.stack([a.reshape(batch.shape[0], -1) for a in actions], axis=1)
+        out = np.einsum("bk,bka->ba", weights, stacked)
+        out = np.clip(out, -1.0, 1.0).astype(np.float32)
+        return out[0] if single else out
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        for expert in self.experts:
+            expert.reset(mask)
+        self.schedule.reset(mask)

@@ -1,0 +1,309 @@
+"""The wind schedule: its crosswind estimate, the blend of experts, and scheduled run folders."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+from agents.scheduled import SCHEDULE_FILE, load_plan, read_schedule
+from maglev_env.control import make_base
+from maglev_env.control.schedule import (
+    DEFAULT_SCHEDULE_TAU_S,
+    ScheduledController,
+    ScheduleSpec,
+    WindSchedule,
+)
+from maglev_env.envs import MaglevBridgeEnv
+from maglev_env.physics.aero import VehicleAerodynamics
+from maglev_env.task import TaskConfig
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+class Constant:
+    """Every actuator at one normalised force."""
+
+    def __init__(self, value: float, n_actions: int = 6) -> None:
+        self.name, self.value, self.n_actions = f"constant {value}", value, n_actions
+        self.resets = 0
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return np.full((*np.shape(obs)[:-1], self.n_actions), self.value, dtype=np.float32)
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        self.resets += 1
+
+
+@pytest.mark.parametrize(
+    ("value", "match"),
+    [
+        ({"anchors_ms": (2.0,)}, "at least two"),
+        ({"anchors_ms": (5.0, 2.0)}, "increase strictly"),
+        ({"anchors_ms": (2.0, 2.0)}, "increase strictly"),
+        ({"anchors_ms": (-1.0, 2.0)}, r"anchors_ms must be wind speeds in \[0, 60\]"),
+        ({"anchors_ms": (0.0, float("nan"))}, "anchors_ms"),
+        ({"anchors_ms": (0.0, 5.0), "tau_s": 0.0}, r"tau_s must be in \(0, 60\]"),
+        ({"anchors_ms": (0.0, 5.0), "tau_s": True}, "tau_s"),
+    ],
+)
+def test_bad_schedules_name_the_parameter(value: dict[str, Any], match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        ScheduleSpec(**value)
+
+
+def test_schedule_spec_parses_its_plain_form_and_rejects_unknown_keys() -> None:
+    spec = ScheduleSpec((2.0, 5.0), 1.5)
+    assert ScheduleSpec.parse(spec.as_dict()) == spec
+    assert ScheduleSpec.parse({"anchors_ms": [0, 10]}).tau_s == DEFAULT_SCHEDULE_TAU_S
+    with pytest.raises(ValueError, match="unknown key"):
+        ScheduleSpec.parse({"anchors_ms": [0, 10], "tau": 1.0})
+    with pytest.raises(ValueError, match="needs anchors_ms"):
+        ScheduleSpec.parse({"tau_s": 1.0})
+
+
+def test_the_schedule_needs_the_estimate_observation() -> None:
+    with pytest.raises(ValueError, match="observation must be 'estimate'"):
+        WindSchedule(TaskConfig(observation="sensors"), ScheduleSpec((2.0, 5.0)))
+
+
+@pytest.mark.parametrize("speed_kmh", [60.0, 140.0])
+@pytest.mark.parametrize("wind", [1.0, 10.0, 25.0])
+def test_the_moment_map_inverts_eq_8_9(speed_kmh: float, wind: float) -> None:
+    cfg = TaskConfig(observation="estimate")
+    sched = WindSchedule(cfg, ScheduleSpec((2.0, 5.0)))
+    sim = cfg.simulation
+    aero = VehicleAerodynamics(sim.vehicle_aero, sim.wind.air_density_kg_m3)
+    moment = float(aero.forces(np.array(wind), speed_kmh / 3.6)[2])
+    # Interpolation on a 0.25 m/s grid of a smooth map: well within 0.05 m/s.
+    assert sched.wind_for(abs(moment), speed_kmh / 3.6) == pytest.approx(wind, abs=0.05)
+    assert sched.wind_for(-abs(moment), speed_kmh / 3.6) == 0.0  # below the calm moment
+
+
+def test_weights_are_hat_functions_on_the_anchors() -> None:
+    sched = WindSchedule(TaskConfig(observation="estimate"), ScheduleSpec((2.0, 5.0, 15.0)))
+    w = sched.weights(np.array([0.0, 2.0, 3.5, 5.0, 10.0, 15.0, 30.0]))
+    expected = [
+        [1, 0, 0],
+        [1, 0, 0],
+        [0.5, 0.5, 0],
+        [0, 1, 0],
+        [0, 0.5, 0.5],
+        [0, 0, 1],
+        [0, 0, 1],
+    ]
+    np.testing.assert_allclose(w, expected, atol=1e-12)
+
+
+def _crossing_winds(wind_speed: float, tau_s: float = 1.0) -> np.ndarray:
+    """The schedule's wind estimate along a whole ground crossing at 100 km/h driven by LQG."""
+    env = MaglevBridgeEnv(
+        on_bridge=False, speed_kmh=100.0, wind_speed=wind_speed, observation="estimate"
+    )
+    sched = WindSchedule(env.task.config, ScheduleSpec((2.0, 5.0), tau_s))
+    guard = make_base("lqg", env.task.config)
+    obs, _ = env.reset(seed=1_000_000)
+    guard.reset()
+    out = []
+    while True:
+        out.append(sched.update(obs[None].astype(np.float64))[0])
+        obs, _, terminated, truncated, _ = env.step(guard.act(obs))
+        if terminated or truncated:
+            return np.asarray(out)
+
+
+def test_the_vehicle_estimates_the_mean_crosswind_from_its_sensors() -> None:
+    # After the first 3 s the filtered estimate follows the slow part of the turbulent wind at
+    # the vehicle: its crossing mean is the mean wind to 5 %, and it stays within 30 % of it
+    # (the gusts' slow part moves the wind by some 10-20 %); in calm air it is zero.
+    dt = TaskConfig().control_dt
+    windy = _crossing_winds(20.0)[int(3.0 / dt) :]
+    assert abs(windy.mean() - 20.0) < 1.0, windy.mean()
+    assert np.all(np.abs(windy - 20.0) < 6.0), (windy.min(), windy.max())
+    calm = _crossing_winds(0.0)
+    assert np.all(calm < 0.5), calm.max()
+
+
+def test_scheduled_controller_hands_over_with_the_wind_and_resets() -> None:
+    env = MaglevBridgeEnv(on_bridge=False, speed_kmh=100.0, wind_speed=20.0, observation="estimate")
+    calm, windy = Constant(0.5), Constant(-0.5)
+    ctrl = ScheduledController(
+        [calm, windy], WindSchedule(env.task.config, ScheduleSpec((2.0, 5.0)))
+    )
+    obs, _ = env.reset(seed=1_000_000)
+    ctrl.reset()
+    first = ctrl.act(obs)
+    assert first.shape == (6,)
+    np.testing.assert_allclose(first, 0.5)  # no wind estimated yet: the calm expert
+    for _ in range(300):  # 6 s in 20 m/s
+        obs, *_ = env.step(ctrl.act(obs))
+    np.testing.assert_allclose(ctrl.act(obs), -0.5)
+    # A batch of one member mixes as the single observation does.
+    assert ctrl.act(obs[None]).shape == (1, 6)
+    ctrl.reset()
+    assert calm.resets == windy.resets == 2
+    np.testing.assert_allclose(ctrl.act(obs), ctrl.act(obs))  # the filter restarts
+    with pytest.raises(ValueError, match="one per schedule anchor"):
+        ScheduledController([calm], WindSchedule(env.task.config, ScheduleSpec((2.0, 5.0))))
+
+
+def test_reset_of_one_member_restarts_only_its_estimate() -> None:
+    cfg = TaskConfig(observation="estimate")
+    sched = WindSchedule(cfg, ScheduleSpec((2.0, 5.0), 1.0))
+    start, _, scale = sched.layout.slices["est_wind"]
+    s0, _, s_scale = sched.layout.slices["speed"]
+    obs = np.zeros((2, sched.layout.size))
+    obs[:, s0] = 100.0 / s_scale
+    obs[:, start + 2] = 3.0e4 / scale
+    sched.update(obs)
+    obs[:, start + 2] = 0.0
+    sched.update(obs)
+    sched.reset(np.array([True, False]))
+    obs[:, start + 2] = 1.0e4 / scale
+    sched.update(obs)
+    assert sched.moment is not None
+    assert sched.moment[0] == pytest.approx(1.0e4)  # restarted from the new estimate
+    alpha = sched.alpha
+    expected = 3.0e4 * (1 - alpha) ** 1 * 1.0  # after the step to 0
+    expected = expected + alpha * (1.0e4 - expected)
+    assert sched.moment[1] == pytest.approx(expected)
+
+
+# -- plans and run folders -----------------------------------------------------------------------
+
+
+def _plan(tmp_path: Path, **changes: Any) -> Path:
+    data = yaml.safe_load((ROOT / "agents/schedules/wind.yml").read_text())
+    data["config"] = str(ROOT / data["config"])
+    data.update(changes)
+    path = tmp_path / "plan.yml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_the_main_job_plan_loads() -> None:
+    plan = load_plan(ROOT / "agents/schedules/wind.yml")
+    assert [e.name for e in plan.experts] == ["calm", "windy"]
+    assert plan.schedule.anchors_ms == (2.0, 5.0)
+    assert plan.env_id == "MaglevGround-v1"
+
+
+@pytest.mark.parametrize(
+    ("changes", "match"),
+    [
+        ({"experts": [{"name": "calm", "anchor_ms": 2.0}]}, "at least two"),
+        (
+            {"experts": [{"name": "a", "anchor_ms": 5.0}, {"name": "b", "anchor_ms": 2.0}]},
+            "increase strictly",
+        ),
+        (
+            {"experts": [{"name": "a", "anchor_ms": 0.0}, {"name": "a", "anchor_ms": 2.0}]},
+            "names must differ",
+        ),
+        (
+            {"experts": [{"name": "../a", "anchor_ms": 0.0}, {"name": "b", "anchor_ms": 2.0}]},
+            "must be an identifier",
+        ),
+        ({"seeds": [0, 1]}, "unknown key"),
+        ({"total_timesteps": 0}, "total_timesteps must be an integer >= 1"),
+    ],
+)
+def test_bad_plans_name_the_key(tmp_path: Path, changes: dict[str, Any], match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        load_plan(_plan(tmp_path, **changes))
+
+
+def _record(folder: Path, experts: list[dict[str, Any]]) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    record = {"format": 1, "schedule": {"tau_s": 1.0}, "experts": experts}
+    (folder / SCHEDULE_FILE).write_text(yaml.safe_dump(record))
+
+
+def test_a_schedule_record_keeps_its_experts_inside_its_folder(tmp_path: Path) -> None:
+    good = [
+        {"name": "calm", "anchor_ms": 2.0, "path": "experts/calm"},
+        {"name": "windy", "anchor_ms": 5.0, "path": "experts/windy"},
+    ]
+    _record(tmp_path / "ok", good)
+    spec, runs, _ = read_schedule(tmp_path / "ok")
+    assert spec.anchors_ms == (2.0, 5.0)
+    assert runs == [
+        ("calm", tmp_path / "ok/experts/calm"),
+        ("windy", tmp_path / "ok/experts/windy"),
+    ]
+    for bad_path in ("../elsewhere", "/tmp/elsewhere"):
+        bad = [good[0], {**good[1], "path": bad_path}]
+        _record(tmp_path / "bad", bad)
+        with pytest.raises(ValueError, match="must lie inside"):
+            read_schedule(tmp_path / "bad")
+    with pytest.raises(ValueError, match=r"has no schedule\.yml"):
+        read_schedule(tmp_path / "none")
+
+
+def test_train_py_refuses_what_the_plan_sets(capsys: pytest.CaptureFixture[str]) -> None:
+    from train import main as train_main
+
+    plan = str(ROOT / "agents/schedules/wind.yml")
+    for extra, match in (
+        (["--env-id", "MaglevBridge-v1"], "--env-id is set by the plan"),
+        (["--algo", "sac"], "--algo is set by the plan"),
+        (["--jobs", "0"], "--jobs must be >= 1"),
+    ):
+        assert train_main(["--schedule", plan, *extra]) == 2
+        assert match in capsys.readouterr().err
+
+
+def test_a_scheduled_run_trains_its_experts_and_runs_as_its_calm_expert_in_calm_air(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    pytest.importorskip("stable_baselines3")
+    from agents import training
+    from agents.benchmark import benchmark, make_scenario, parse_controllers
+    from maglev_env.fileio import read_marker
+    from maglev_env.physics.params import PaperBridgeParams
+    from maglev_env.physics.simulate import SimulationConfig
+    from train import main as train_main
+
+    monkeypatch.setattr(training, "set_threads", lambda n: {})  # leave this process's threads
+    out = tmp_path / "scheduled"
+    plan = _plan(tmp_path)
+    argv = ["--schedule", str(plan), "--total-timesteps", "300", "--n-envs", "2"]
+    argv += ["--no-benchmark", "--no-progress", "--jobs", "1", "--seed", "4", "--out", str(out)]
+    assert train_main(argv) == 0, capsys.readouterr().err
+    marker = read_marker(out)
+    assert marker is not None and marker["kind"] == "scheduled"
+    record = yaml.safe_load((out / SCHEDULE_FILE).read_text())
+    assert record["seed"] == 4 and record["command_line"]["total_timesteps"] == 300
+    for name, wind in (("calm", 0.0), ("windy", [0.0, 25.0])):
+        cfg = yaml.safe_load((out / "experts" / name / "config.yml").read_text())
+        assert cfg["env_kwargs"]["wind_speed"] == wind
+        assert cfg["env_kwargs"]["observation"] == "estimate"
+        assert cfg["shield"]["guard"] == "lqg" and cfg["seed"] == 4
+    # A second run into the same folder is refused, and --overwrite does not apply.
+    assert train_main(argv) == 2
+    assert "exists and is not empty" in capsys.readouterr().err
+    assert train_main([*argv, "--overwrite"]) == 2
+    assert "--overwrite does not apply" in capsys.readouterr().err
+
+    # In calm air the blend is the calm expert alone (behind the same shield): one crossing.
+    short = SimulationConfig(
+        approach_m=10.0, exit_m=10.0, bridge=PaperBridgeParams(side_span_m=10.0, main_span_m=20.0)
+    )
+    specs = parse_controllers(f"sched={out},calm={out / 'experts' / 'calm'}")
+    assert "blended by the estimated mean crosswind" in specs[0].description
+    result = benchmark(
+        specs,
+        [make_scenario("ground", 150.0, 0.0), make_scenario("ground", 150.0, 20.0)],
+        episodes=1,
+        env_kwargs={"simulation": short},
+    )
+    rows = {(r["controller"], r["scenario"]): r for r in result.rows}
+    calm, windy = ("ground:150:0", "ground:150:20")
+    for key in ("cabin_vertical_awk", "control_force_rms"):
+        assert rows["sched", calm][key] == rows["calm", calm][key]
+    assert rows["sched", calm]["control_force_rms"] > 0.0
+    # In wind the windy expert takes over.
+    assert rows["sched", windy]["control_force_rms"] != rows["calm", windy]["control_force_rms"]

@@ -5,7 +5,9 @@
 Kept: ``config.yml`` (command, seed, hyperparameters, versions), the selected model
 (``best_model.zip``, else ``final_model.zip``), ``vecnormalize.npz`` and ``vecnormalize.pkl``,
 ``evaluations.npz``, ``monitor.csv``, ``training.json`` and ``learning_curve.png``; left out:
-checkpoints and tensorboard logs. Then the benchmark (agents.benchmark, held-out seeds from
+checkpoints and tensorboard logs. A scheduled run folder (``train.py --schedule``) is published
+as its ``schedule.yml`` and the same files of each expert, in ``DEST/experts/NAME``. Then the
+benchmark (agents.benchmark, held-out seeds from
 1,000,000) of the published policy against passive, skyhook and LQR on the default scenarios
 goes to ``DEST/benchmark`` (its results.md records the command).
 
@@ -30,6 +32,7 @@ from maglev_env.fileio import (
 )
 
 from .benchmark import DEFAULT_SCENARIOS, DEFAULT_SEED, MODEL_FILES
+from .scheduled import EXPERTS_DIR, SCHEDULE_FILE, read_schedule
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PUBLISHED_KIND = "published"  # the kind of marker of a published folder
@@ -45,7 +48,7 @@ KEEP = (
 
 
 # What a published folder holds: a folder with only these may be replaced without a marker.
-LAYOUT = (*KEEP, *MODEL_FILES, "benchmark")
+LAYOUT = (*KEEP, *MODEL_FILES, "benchmark", SCHEDULE_FILE, EXPERTS_DIR)
 
 
 def check_apart(run: Path, dest: Path) -> None:
@@ -62,17 +65,21 @@ def check_apart(run: Path, dest: Path) -> None:
 
 
 def publish(run: Path, dest: Path, overwrite: bool = False) -> Path:
-    """Copy the files of ``run`` listed in the module docstring to ``dest``; returns the model.
+    """Copy the files of ``run`` listed in the module docstring to ``dest``; returns the model
+    (a scheduled run: its ``schedule.yml``).
 
     Raises FileNotFoundError (not a run folder), FileExistsError (a non-empty ``dest`` without
     ``overwrite``) or OutputFolderError (see the module docstring) before writing anything.
     """
     run, dest = Path(run), Path(dest)
-    if not (run / "config.yml").is_file():
-        raise FileNotFoundError(f"{run} is not a train.py run folder (no config.yml)")
-    model = next((run / f for f in MODEL_FILES[:2] if (run / f).is_file()), None)
-    if model is None:
-        raise FileNotFoundError(f"{run} holds neither {MODEL_FILES[0]} nor {MODEL_FILES[1]}")
+    scheduled = (run / SCHEDULE_FILE).is_file()
+    if scheduled:
+        _, experts, _ = read_schedule(run)
+        sources = [(run / SCHEDULE_FILE, Path(SCHEDULE_FILE))]
+        for _, folder in experts:
+            sources += _run_files(folder, folder.relative_to(run))
+    else:
+        sources = _run_files(run, Path("."))
     check_apart(run, dest)
     check_output_folder(
         dest, PUBLISHED_KIND, overwrite, "DEST", protected=(REPO_ROOT,), known_layout=LAYOUT
@@ -80,15 +87,27 @@ def publish(run: Path, dest: Path, overwrite: bool = False) -> Path:
     # Copied beside DEST and swapped in: an interrupted copy leaves the old DEST.
     tmp = make_temp_folder(dest, PUBLISHED_KIND, tool="agents.publish", source=str(run))
     try:
-        shutil.copy2(model, tmp / model.name)
-        for name in KEEP:
-            if (run / name).is_file():
-                shutil.copy2(run / name, tmp / name)
+        for source, rel in sources:
+            (tmp / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(source, tmp / rel)
         replace_folder(tmp, dest)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return dest / model.name
+    return dest / sources[0][1]
+
+
+def _run_files(run: Path, rel: Path) -> list[tuple[Path, Path]]:
+    """(source, path in DEST) of the files kept from the train.py run folder ``run``, the
+    selected model first."""
+    if not (run / "config.yml").is_file():
+        raise FileNotFoundError(f"{run} is not a train.py run folder (no config.yml)")
+    model = next((run / f for f in MODEL_FILES[:2] if (run / f).is_file()), None)
+    if model is None:
+        raise FileNotFoundError(f"{run} holds neither {MODEL_FILES[0]} nor {MODEL_FILES[1]}")
+    files = [(model, rel / model.name)]
+    files += [(run / name, rel / name) for name in KEEP if (run / name).is_file()]
+    return files
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -111,7 +130,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from .benchmark import main as benchmark_main
 
-    name = args.name or str(yaml.safe_load((args.dest / "config.yml").read_text())["algo"])
+    if (args.dest / SCHEDULE_FILE).is_file():
+        name = args.name or "scheduled"
+    else:
+        name = args.name or str(yaml.safe_load((args.dest / "config.yml").read_text())["algo"])
     bench_args = [
         "--controllers",
         f"passive,skyhook,lqr,{name}={args.dest}",

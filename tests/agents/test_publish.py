@@ -16,15 +16,17 @@ from agents.sb3_vec_env import MaglevSB3VecEnv
 from maglev_env.fileio import read_marker, write_marker
 
 
-def _run_folder(path: Path) -> Path:
+def _run_folder(path: Path, env_kwargs: dict | None = None, seed: int = 0) -> Path:
     from stable_baselines3 import PPO
 
-    path.mkdir()
-    venv = MaglevSB3VecEnv(num_envs=1, on_bridge=False, wind_speed=0.0)
-    PPO("MlpPolicy", venv, n_steps=32, batch_size=32, seed=0, device="cpu").save(
+    env_kwargs = env_kwargs or {}
+    path.mkdir(parents=True)
+    venv = MaglevSB3VecEnv(num_envs=1, on_bridge=False, wind_speed=0.0, **env_kwargs)
+    PPO("MlpPolicy", venv, n_steps=32, batch_size=32, seed=seed, device="cpu").save(
         path / "best_model.zip"
     )
-    (path / "config.yml").write_text(yaml.safe_dump({"algo": "ppo", "seed": 0, "env_kwargs": {}}))
+    config = {"algo": "ppo", "seed": 0, "env_kwargs": env_kwargs}
+    (path / "config.yml").write_text(yaml.safe_dump(config))
     (path / "checkpoints").mkdir()
     (path / "checkpoints" / "ppo_1_steps.zip").write_bytes(b"x")
     return path
@@ -45,6 +47,30 @@ def test_publish_copies_the_policy_and_benchmarks_it(tmp_path: Path) -> None:
     assert main(args) == 2
     assert main([*args, "--overwrite"]) == 0
     assert [p.name for p in dest.parent.iterdir()] == ["ppo_test"]  # no temporary folder left
+
+
+def test_publish_copies_a_scheduled_run_with_its_experts(tmp_path: Path) -> None:
+    run = tmp_path / "scheduled"
+    estimate = {"observation": "estimate"}
+    for k, name in enumerate(("calm", "windy")):
+        _run_folder(run / "experts" / name, estimate, seed=k)
+    record = {
+        "format": 1,
+        "seed": 0,
+        "schedule": {"tau_s": 1.0},
+        "experts": [
+            {"name": "calm", "anchor_ms": 2.0, "path": "experts/calm"},
+            {"name": "windy", "anchor_ms": 5.0, "path": "experts/windy"},
+        ],
+    }
+    (run / "schedule.yml").write_text(yaml.safe_dump(record))
+    dest = tmp_path / "pretrained" / "scheduled"
+    assert main([str(run), str(dest), "--episodes", "1", "--scenarios", "ground:200:5"]) == 0
+    for name in ("calm", "windy"):
+        assert (dest / "experts" / name / "best_model.zip").is_file()
+        assert not (dest / "experts" / name / "checkpoints").exists()
+    rows = json.loads((dest / "benchmark" / "results.json").read_text())["rows"]
+    assert {r["controller"] for r in rows} == {"passive", "skyhook", "lqr", "scheduled"}
 
 
 def test_publish_refuses_a_folder_without_a_run(tmp_path: Path) -> None:
@@ -97,15 +123,18 @@ PRETRAINED = Path(__file__).resolve().parents[2] / "agents" / "pretrained"
 
 @pytest.mark.parametrize("folder", sorted(p.name for p in PRETRAINED.iterdir() if p.is_dir()))
 def test_committed_policies_load_and_run(folder: str) -> None:
-    from agents.benchmark import sb3_spec
+    from agents.benchmark import model_spec, sb3_spec
     from maglev_env.envs import MaglevBridgeEnv
 
     path = PRETRAINED / folder
-    cfg = yaml.safe_load((path / "config.yml").read_text())
-    assert {"seed", "command", "hyperparams", "versions"} <= set(cfg)
+    scheduled = (path / "schedule.yml").is_file()
+    runs = sorted((path / "experts").iterdir()) if scheduled else [path]
+    for run in runs:
+        cfg = yaml.safe_load((run / "config.yml").read_text())
+        assert {"seed", "command", "hyperparams", "versions"} <= set(cfg)
     assert (path / "benchmark" / "results.md").is_file()
     assert sum(f.stat().st_size for f in path.rglob("*") if f.is_file()) < 5e6
-    spec = sb3_spec("policy", path)
+    spec = model_spec("policy", path) if scheduled else sb3_spec("policy", path)
     env = MaglevBridgeEnv(**spec.env_kwargs)
     actions = []
     for _ in range(2):  # the same crossing twice: the same actions

@@ -1,0 +1,116 @@
+"""Why active control gains less on the bridge: the cabin's Wk by band and the estimate's errors.
+
+    python -m agents.diagnose_bridge [--speed 60] [--seed 1000000]
+
+One held-out crossing of the bridge and of the rigid guideway of the same route, in calm air,
+with the passive vehicle and with LQG. Prints (1) the Wk-weighted r.m.s. of the cabin's heave
+acceleration in frequency bands (Welch PSD of the ISO 2631-1 Wk-weighted signal, integrated per
+band), with the same for the deck's vertical acceleration under the vehicle (the mean of the
+bridge's contact displacements Phi(x) q at the vertical magnets, differentiated twice); (2) the
+errors of the on-board Kalman estimate (``observation="estimate"``, :mod:`maglev_env.estimation`)
+of the cabin's heave, pitch and roll displacements and rates, against the simulated state.
+docs/learning.md ("Why the bridge is harder") records the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.signal import welch
+
+from maglev_env.control import make_base
+from maglev_env.control.skyhook import ObservationLayout
+from maglev_env.envs import MaglevBridgeEnv
+from maglev_env.physics.iso2631 import weighted_rms, weighted_signal
+from maglev_env.physics.vehicle import HEAVE, PITCH, ROLL
+
+BANDS_HZ = ((0, 0.5), (0.5, 1), (1, 1.5), (1.5, 2), (2, 3), (3, 4), (4, 6), (6, 8), (8, 12))
+SETTLE_S = 5.0  # left out at the start: the filters' and the static solve's transients
+
+
+def crossing(
+    on_bridge: bool, controller: str, speed_kmh: float, seed: int
+) -> dict[str, np.ndarray]:
+    """Per control step: cabin heave acceleration, deck displacement under the vehicle, and the
+    estimate's and the state's cabin displacements and rates."""
+    env = MaglevBridgeEnv(
+        on_bridge=on_bridge, speed_kmh=speed_kmh, wind_speed=0.0, observation="estimate"
+    )
+    task, engine = env.task, env.task.engine
+    system, n, dt = engine.system, engine.system.n_bridge, task.config.control_dt
+    layout = ObservationLayout.from_config(task.config)
+    ctrl = make_base("lqg", task.config) if controller == "lqg" else None
+    obs, _ = env.reset(seed=seed)
+    if ctrl is not None:
+        ctrl.reset()
+    rows: dict[str, list[np.ndarray]] = {k: [] for k in ("acc", "deck", "est_q", "q", "est_v", "v")}
+    while True:
+        rows["est_q"].append(layout.get(obs[None], "est_q")[0])
+        rows["est_v"].append(layout.get(obs[None], "est_v")[0])
+        rows["q"].append(engine.state.u[0, n:].copy())
+        rows["v"].append(engine.state.v[0, n:].copy())
+        v0 = engine.state.v[0, n:].copy()
+        action = ctrl.act(obs) if ctrl is not None else np.zeros(task.n_actions)
+        obs, _, terminated, truncated, _ = env.step(action)
+        rows["acc"].append(np.array((engine.state.v[0, n + HEAVE] - v0[HEAVE]) / dt))
+        deck = 0.0
+        if n:
+            phi = system.contact_shapes(engine.position())[0, : task.nc]
+            deck = float((phi @ engine.state.u[0, :n]).mean())
+        rows["deck"].append(np.array(deck))
+        if terminated or truncated:
+            break
+    out = {k: np.asarray(v) for k, v in rows.items()}
+    out["deck_acc"] = np.gradient(np.gradient(out["deck"], dt), dt)
+    out["fs"] = np.array(1.0 / dt)
+    return out
+
+
+def band_rms(x: np.ndarray, fs: float, lo: float, hi: float) -> float:
+    """Wk-weighted r.m.s. of ``x`` between ``lo`` and ``hi`` Hz (Welch PSD, integrated)."""
+    w = weighted_signal(x, fs, "Wk")
+    f, p = welch(w, fs, nperseg=min(len(w), 4096))
+    m = (f >= lo) & (f < hi)
+    return float(np.sqrt(np.trapezoid(p[m], f[m])))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m agents.diagnose_bridge", description=__doc__)
+    p.add_argument("--speed", type=float, default=60.0, help="km/h (default 60)")
+    p.add_argument("--seed", type=int, default=1_000_000)
+    args = p.parse_args(argv)
+    if not 0.0 < args.speed <= 200.0:
+        p.error(f"--speed must be in (0, 200] km/h, got {args.speed}")
+    head = " ".join(f"{lo}-{hi}" for lo, hi in BANDS_HZ)
+    print(f"Wk-weighted r.m.s. (m/s^2) per band (Hz): total | {head}")
+    for on_bridge in (True, False):
+        for ctrl in ("passive", "lqg"):
+            r = crossing(on_bridge, ctrl, args.speed, args.seed)
+            fs = float(r["fs"])
+            keep = slice(int(SETTLE_S * fs), None)
+            case = "bridge" if on_bridge else "ground"
+            signals = [(f"{case} {ctrl} cabin", r["acc"][keep])]
+            if on_bridge and ctrl == "passive":
+                signals.append(("bridge deck under the vehicle", r["deck_acc"][keep]))
+            for label, x in signals:
+                bands = " ".join(f"{band_rms(x, fs, lo, hi):.4f}" for lo, hi in BANDS_HZ)
+                print(f"{label:32s} {weighted_rms(x, fs, 'Wk'):.4f} | {bands}")
+            if ctrl == "lqg":
+                deck = r["deck"][keep]
+                print(f"  deck displacement under the vehicle: {1e3 * np.ptp(deck):.1f} mm peak to")
+                print(f"  peak, {1e3 * deck.std():.1f} mm r.m.s.; estimate errors (r.m.s.):")
+                for name, i in (("heave", HEAVE), ("pitch", PITCH), ("roll", ROLL)):
+                    q, v = r["q"][keep, i], r["v"][keep, i]
+                    eq, ev = r["est_q"][keep, i] - q, r["est_v"][keep, i] - v
+                    print(
+                        f"    {name}: displacement {eq.std():.2e} of {q.std():.2e}, rate "
+                        f"{ev.std():.2e} of {v.std():.2e} ({100 * ev.std() / v.std():.0f} %)"
+                    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

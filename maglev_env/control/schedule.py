@@ -157,16 +157,24 @@ class WindSchedule:
         self.moment = np.where(fresh, moment, self.moment + self.alpha * (moment - self.moment))
         s0, _, s_scale = self.layout.slices["speed"]
         speed_ms = np.maximum(obs[:, s0] * s_scale, 1.0) / 3.6
-        self.wind_ms = np.array(
-            [self.wind_for(m, v) for m, v in zip(self.moment, speed_ms, strict=True)]
-        )
+        self.wind_ms = self.winds_for(self.moment, speed_ms)
         return self.wind_ms
 
+    def winds_for(self, moment_nm: FloatArray, speed_ms: FloatArray) -> FloatArray:
+        """The mean crosswinds (m/s) whose quasi-steady rolling moments at ``speed_ms`` have
+        the magnitudes ``moment_nm`` (Eq. 8-9), per member (B,), clipped to the grid: linear
+        interpolation in each member's table of the moment over the wind grid (increasing)."""
+        table = np.abs(self.aero.forces(WIND_GRID_MS[None, :], speed_ms[:, None])[..., ROLL])
+        m = np.clip(moment_nm, table[:, 0], table[:, -1])
+        k = np.clip((table < m[:, None]).sum(axis=1), 1, WIND_GRID_MS.size - 1)
+        rows = np.arange(m.size)
+        lo, hi = table[rows, k - 1], table[rows, k]
+        frac = np.where(hi > lo, (m - lo) / np.where(hi > lo, hi - lo, 1.0), 0.0)
+        return WIND_GRID_MS[k - 1] + frac * (WIND_GRID_MS[k] - WIND_GRID_MS[k - 1])
+
     def wind_for(self, moment_nm: float, speed_ms: float) -> float:
-        """The mean crosswind (m/s) whose quasi-steady rolling moment at ``speed_ms`` has the
-        magnitude ``moment_nm`` (Eq. 8-9), clipped to the grid."""
-        table = np.abs(self.aero.forces(WIND_GRID_MS, speed_ms)[:, ROLL])
-        return float(np.interp(moment_nm, table, WIND_GRID_MS))
+        """:meth:`winds_for` of one moment and speed."""
+        return float(self.winds_for(np.array([moment_nm]), np.array([speed_ms]))[0])
 
     def weights(self, wind_ms: FloatArray) -> FloatArray:
         """(B, K) blend weights of the K experts for winds (B,): hat functions on the

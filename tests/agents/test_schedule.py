@@ -307,3 +307,14 @@ def test_a_scheduled_run_trains_its_experts_and_runs_as_its_calm_expert_in_calm_
     assert rows["sched", calm]["control_force_rms"] > 0.0
     # In wind the windy expert takes over.
     assert rows["sched", windy]["control_force_rms"] != rows["calm", windy]["control_force_rms"]
+
+
+def test_the_batched_inversion_is_numpy_interp_per_member() -> None:
+    sched = WindSchedule(TaskConfig(observation="estimate"), ScheduleSpec((2.0, 5.0)))
+    rng = np.random.default_rng(0)
+    speeds = rng.uniform(5.0, 60.0, 50)
+    moments = rng.uniform(-1e3, 2e5, 50)
+    got = sched.winds_for(moments, speeds)
+    for m, v, w in zip(moments, speeds, got, strict=True):
+        table = np.abs(sched.aero.forces(np.linspace(0.0, 60.0, 241), v)[:, 2])
+        assert w == pytest.approx(float(np.interp(m, table, np.linspace(0.0, 60.0, 241))))

@@ -37,6 +37,7 @@ CONTROLLER_ENV_KEYS = (
     "history",
     "force_limit_fraction",
     "control_dt",
+    "estimator_deck",
 )
 MODEL_FILES = ("best_model.zip", "final_model.zip", "interrupted_model.zip")
 OUTPUT_FILES = (

@@ -1,6 +1,6 @@
 """Why active control gains less on the bridge: the cabin's Wk by band and the estimate's errors.
 
-    python -m agents.diagnose_bridge [--speed 60] [--seed 1000000]
+    python -m agents.diagnose_bridge [--speed 60] [--seed 1000000] [--estimator-deck]
 
 One held-out crossing of the bridge and of the rigid guideway of the same route, in calm air,
 with the passive vehicle and with LQG. Prints (1) the Wk-weighted r.m.s. of the cabin's heave
@@ -9,6 +9,8 @@ band), with the same for the deck's vertical acceleration under the vehicle (the
 bridge's contact displacements Phi(x) q at the vertical magnets, differentiated twice); (2) the
 errors of the on-board Kalman estimate (``observation="estimate"``, :mod:`maglev_env.estimation`)
 of the cabin's heave, pitch and roll displacements and rates, against the simulated state.
+``--estimator-deck``: the filter (of the estimate and of LQG) with its deck-deflection state
+(``TaskConfig.estimator_deck``).
 docs/learning.md ("Why the bridge is harder") records the figures.
 """
 
@@ -32,12 +34,16 @@ SETTLE_S = 5.0  # left out at the start: the filters' and the static solve's tra
 
 
 def crossing(
-    on_bridge: bool, controller: str, speed_kmh: float, seed: int
+    on_bridge: bool, controller: str, speed_kmh: float, seed: int, estimator_deck: bool = False
 ) -> dict[str, np.ndarray]:
     """Per control step: cabin heave acceleration, deck displacement under the vehicle, and the
     estimate's and the state's cabin displacements and rates."""
     env = MaglevBridgeEnv(
-        on_bridge=on_bridge, speed_kmh=speed_kmh, wind_speed=0.0, observation="estimate"
+        on_bridge=on_bridge,
+        speed_kmh=speed_kmh,
+        wind_speed=0.0,
+        observation="estimate",
+        estimator_deck=estimator_deck,
     )
     task, engine = env.task, env.task.engine
     system, n, dt = engine.system, engine.system.n_bridge, task.config.control_dt
@@ -81,6 +87,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m agents.diagnose_bridge", description=__doc__)
     p.add_argument("--speed", type=float, default=60.0, help="km/h (default 60)")
     p.add_argument("--seed", type=int, default=1_000_000)
+    p.add_argument(
+        "--estimator-deck",
+        action="store_true",
+        help="give the on-board filter its deck-deflection state (TaskConfig.estimator_deck)",
+    )
     args = p.parse_args(argv)
     if not 0.0 < args.speed <= 200.0:
         p.error(f"--speed must be in (0, 200] km/h, got {args.speed}")
@@ -88,7 +99,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"Wk-weighted r.m.s. (m/s^2) per band (Hz): total | {head}")
     for on_bridge in (True, False):
         for ctrl in ("passive", "lqg"):
-            r = crossing(on_bridge, ctrl, args.speed, args.seed)
+            r = crossing(on_bridge, ctrl, args.speed, args.seed, args.estimator_deck)
             fs = float(r["fs"])
             keep = slice(int(SETTLE_S * fs), None)
             case = "bridge" if on_bridge else "ground"

@@ -21,6 +21,35 @@ vehicle). It is discretised at the control step and run as the "current estimato
 Powell and Workman (Digital Control of Dynamic Systems, 3rd ed., ch. 9) on the "sensors"
 channels of :func:`maglev_env.task.observation_groups`.
 
+Deck deflection (option ``TaskConfig.estimator_deck``). On the flexible bridge the deck sags
+under the moving vehicle: 185 mm peak to peak, 66 mm r.m.s. under the vertical magnets at
+60 km/h (paper bridge, ``python -m agents.diagnose_bridge``), against millimetres of roughness.
+The rail model above cannot hold it (its position leaks back at 0.05 Hz with the roughness's
+variance), so the filter takes the vehicle's descent with the deck for suspension motion. The
+option adds a common rail displacement d under every vertical magnet, rho_v -> rho_v + d,
+with a second-order shaping filter
+
+    d'' = -2 zeta_d w_d d' - w_d^2 d + noise,
+
+zeta_d = 1 / sqrt(2), w_d = 2 pi V / L_main. Under a load crossing a span L at speed V the
+deflection is one pulse of duration L / V, the half-wave sin(pi V t / L) of the span's
+influence line (the quasi-static moving-load response of the first mode; Fryba, Vibration of
+Solids and Structures under Moving Loads, 1972, ch. 1): the shaping filter's corner is the
+reciprocal of that duration, V / L Hz (0.041 Hz at 60 km/h on the 404 m main span; measured
+median of the deflection's PSD under the vehicle: 0.021 Hz at 60 km/h, 0.058 Hz at 140 km/h;
+corners of 1.7 to 3 times pi V / L gave the same, smallest, estimate errors at 60 km/h, the
+half-wave rate pi V / L itself a 30 % larger displacement error). The noise intensity
+4 zeta_d w_d^3 sigma_d^2 gives the stationary variance sigma_d^2 (the second-order
+Gauss-Markov process), sigma_d = DECK_DEFLECTION_STD_M. On the rigid guideway the state is
+never excited: the option is allowed there but only costs the filter a free low-frequency mode.
+Measured (calm air, seed 1,000,000, ``python -m agents.diagnose_bridge --estimator-deck``): on
+the bridge at 60 km/h the cabin heave rate error falls from 49 % to 10 % of its r.m.s., the
+heave displacement error from 70 to 45 mm (at 140 km/h: 33 % to 3 %, 84 to 31 mm), yet LQG's
+Wk barely moves (0.0160 -> 0.0165 at 60 km/h, 0.0591 -> 0.0570 at 140 km/h; on the rigid
+guideway 0.0105 -> 0.0116 and 0.0317 -> 0.0336): the full-state LQR, which knows the state,
+loses as much on the bridge (0.0161 against 0.0116 at 60 km/h), so the estimate is not what
+costs LQG its gain there.
+
 Users: the LQG controller (``agents.lqr``) and the ``observation="estimate"`` mode of the
 control task, which appends this filter's state estimate to the sensor channels
 (:class:`StateEstimator`): what a real vehicle can compute on board from its gap sensors,
@@ -29,7 +58,7 @@ accelerometers and gyros.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.linalg
@@ -44,6 +73,12 @@ from .task import TaskConfig, force_limit_n, observation_groups
 N_DOF = 11
 RAIL_CORNER_HZ = 0.05  # eps / 2 pi: the rail position model's leak
 WIND_CORNER_HZ = 0.2  # w_w / 2 pi: median frequency of the gust forces at the vehicle
+# Deck-deflection model (module docstring, option TaskConfig.estimator_deck):
+# sigma_d, the deflection under the vertical magnets, of the order of the measured 66 mm r.m.s.
+# about its mean (-57 mm) at 60 km/h on the paper bridge, 81 mm at 140 km/h
+# (agents.diagnose_bridge, seed 1,000,000).
+DECK_DEFLECTION_STD_M = 0.07
+DECK_DAMPING_RATIO = 1.0 / np.sqrt(2.0)  # zeta_d: no resonance, a quasi-static response
 
 
 def sim_gap(config: TaskConfig) -> float:
@@ -77,29 +112,47 @@ def _midpoint(value: tuple[float, float]) -> float:
 
 @dataclass(frozen=True)
 class PhysicalModel:
-    """Continuous x' = A x + B a + G w of x = [q, q', rho, sigma, f_w] (module docstring)."""
+    """Continuous x' = A x + B a + G w of x = [q, q', rho, sigma, f_w (, d, d')] (module
+    docstring; d, d' the deck deflection and its rate with ``TaskConfig.estimator_deck``)."""
 
     a: FloatArray
     b: FloatArray
-    g: FloatArray  # noise input: rail-rate and wind-force white noise
+    g: FloatArray  # noise input: rail-rate, wind-force (and deck) white noise
     n_gap: int
     e_gap: FloatArray  # E_g (n_gap, 11)
     rail_static: FloatArray  # S = K^-1 E_g^T diag(k_p) (11, n_gap)
+    # T (n_gap, n_deck): the deck states' share of the rail position under each element
+    deck_map: FloatArray = field(default_factory=lambda: np.zeros((0, 0)))
 
     @property
     def n(self) -> int:
         return self.a.shape[0]
 
+    @property
+    def n_deck(self) -> int:
+        return self.deck_map.shape[1]
+
     def index(self, name: str) -> slice:
-        ng = self.n_gap
+        ng, nd = self.n_gap, self.n_deck
+        off = 2 * N_DOF + 2 * ng + 4
         start, size = {
             "q": (0, N_DOF),
             "v": (N_DOF, N_DOF),
             "rho": (2 * N_DOF, ng),
             "sigma": (2 * N_DOF + ng, ng),
             "f_w": (2 * N_DOF + 2 * ng, 4),
+            "deck": (off, nd),
+            "deck_rate": (off + nd, nd),
         }[name]
         return slice(start, start + size)
+
+    def rail(self, x: FloatArray) -> FloatArray:
+        """The whole rail position under each element, rho + T d, of state rows ``x``
+        (..., n or more): what the vehicle follows at low frequency."""
+        rho = x[..., self.index("rho")]
+        if not self.n_deck:
+            return rho
+        return rho + x[..., self.index("deck")] @ self.deck_map.T
 
 
 def physical_model(config: TaskConfig) -> PhysicalModel:
@@ -113,7 +166,8 @@ def physical_model(config: TaskConfig) -> PhysicalModel:
     kp = model.primary_stiffness[:ng]
     minv = np.linalg.inv(m)
     flim = force_limit_n(config)
-    n = 2 * N_DOF + 2 * ng + 4
+    nd = 1 if config.estimator_deck else 0
+    n = 2 * N_DOF + 2 * ng + 4 + 2 * nd
     q, v = slice(0, N_DOF), slice(N_DOF, 2 * N_DOF)
     rho = slice(2 * N_DOF, 2 * N_DOF + ng)
     sig = slice(rho.stop, rho.stop + ng)
@@ -150,11 +204,32 @@ def physical_model(config: TaskConfig) -> PhysicalModel:
     aero = VehicleAerodynamics(sim.vehicle_aero, sim.wind.air_density_kg_m3)
     f_mean = np.abs(aero.forces(np.array(config.wind_speed[1]), speed))  # type: ignore[index]
     std_wind = 1.1 * f_mean + 1e3
-    g = np.zeros((n, ng + 4))
+    g = np.zeros((n, ng + 4 + nd))
     g[sig, :ng] = np.diag(np.sqrt(2.0 * w_c) * std_rate)
-    g[fw, ng:] = np.diag(np.sqrt(2.0 * w_w) * std_wind)
+    g[fw, ng : ng + 4] = np.diag(np.sqrt(2.0 * w_w) * std_wind)
     rail_static = np.linalg.solve(k, e_gap.T * kp)
-    return PhysicalModel(a, b, g, ng, e_gap, rail_static)
+    deck_map = np.zeros((ng, nd))
+    if nd:
+        # d under the six vertical elements (rows 0-5), none under the lateral ones; the
+        # vehicle feels it through the primary springs as it feels rho (Eq. 10).
+        deck_map[:6, 0] = 1.0
+        dk = slice(fw.stop, fw.stop + nd)
+        dr = slice(dk.stop, dk.stop + nd)
+        w_d = deck_corner_rad_s(config, speed)
+        z_d = DECK_DAMPING_RATIO
+        a[v, dk] = a[v, rho] @ deck_map
+        a[dk, dr] = np.eye(nd)
+        a[dr, dk] = -(w_d**2) * np.eye(nd)
+        a[dr, dr] = -2.0 * z_d * w_d * np.eye(nd)
+        # var(d) = q / (4 zeta w^3) for d'' + 2 zeta w d' + w^2 d = white noise of intensity q
+        g[dr, ng + 4 :] = np.sqrt(4.0 * z_d * w_d**3) * DECK_DEFLECTION_STD_M * np.eye(nd)
+    return PhysicalModel(a, b, g, ng, e_gap, rail_static, deck_map)
+
+
+def deck_corner_rad_s(config: TaskConfig, speed_m_s: float) -> float:
+    """w_d = 2 pi V / L_main (module docstring): the reciprocal of the time the vehicle takes to
+    cross the main span of ``config``'s bridge (also on the rigid guideway, where it is unused)."""
+    return float(2.0 * np.pi * speed_m_s / config.simulation.bridge.main_span_m)
 
 
 @dataclass(frozen=True)
@@ -192,12 +267,13 @@ NOISE_FLOOR: dict[str, float] = {
 def design_kalman(config: TaskConfig, noise_scale: float = 1.0) -> KalmanFilter:
     """Steady-state Kalman filter on the "sensors" channels of ``config``.
 
-    State [q, q', rho, sigma, f_w, p] with p the cabin heave and sway velocities of the previous
-    sample, so that the cabin accelerometer channel, the mean acceleration over the step, is
-    (e^T v_k - p_k) / dt. Measurements: gaps rho_v - ez q, gap rates rho_v' - ez q' (with
-    guidance the lateral ones with ey), bogie accelerations ez q'' (instantaneous, with the
-    previous action as feedthrough), cabin mean accelerations, roll / pitch / yaw rates.
-    Process noise: the rail rate and wind force white noise of :func:`physical_model`,
+    State [q, q', rho, sigma, f_w (, d, d'), p] with p the cabin heave and sway velocities of
+    the previous sample, so that the cabin accelerometer channel, the mean acceleration over the
+    step, is (e^T v_k - p_k) / dt. Measurements: gaps rho_v (+ d) - ez q, gap rates
+    rho_v' (+ d') - ez q' (with guidance the lateral ones with ey), bogie accelerations ez q''
+    (instantaneous, with the previous action as feedthrough), cabin mean accelerations, roll /
+    pitch / yaw rates.
+    Process noise: the rail rate, wind force (and deck) white noise of :func:`physical_model`,
     discretised exactly (Van Loan 1978, IEEE TAC 23(3), 395-404); measurement noise: the env's
     sensor_noise_std (scaled units times the channel scale) plus ``noise_scale`` times
     NOISE_FLOOR.
@@ -245,6 +321,9 @@ def design_kalman(config: TaskConfig, noise_scale: float = 1.0) -> KalmanFilter:
         return gap, rate
 
     g_v, r_v = block(model.e_gap[:6], slice(0, 6))
+    if model.n_deck:  # the deck moves the rail under the vertical magnets: rho_v + T d
+        g_v[:, model.index("deck")] = model.deck_map[:6]
+        r_v[:, model.index("deck_rate")] = model.deck_map[:6]
     rows += [("gap", g_v, np.zeros((6, n_u))), ("gap_rate", r_v, np.zeros((6, n_u)))]
     if ng > 6:
         g_l, r_l = block(model.e_gap[6:], slice(6, 12))

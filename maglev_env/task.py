@@ -126,6 +126,14 @@ class TaskConfig:
         estimator_speed_kmh, estimator_wind_speed: the speed (km/h) and mean wind speed (m/s)
             the "estimate" filter is designed for (its roughness-rate and wind-force models),
             fixed whatever the crossing so that every episode sees the same filter.
+        estimator_deck: give the on-board Kalman filter (the "estimate" observation and the
+            LQG controller, which designs its filter from this config) a state for the
+            bridge deck's deflection under the vehicle, a common rail motion of the vertical
+            magnets (:mod:`maglev_env.estimation`, module docstring). Default False: the
+            filter's rail model is the roughness alone, which on the bridge takes the
+            vehicle's descent with the sagging deck for suspension motion. Meant for the
+            bridge; on the rigid guideway it is allowed but pointless (a state nothing
+            excites).
         sensor_noise_std: standard deviation of Gaussian noise on the scaled sensor channels.
         history: number of past observations stacked (1 = the current one only).
         physics_dt: Newmark step (s); must divide control_dt.
@@ -176,12 +184,13 @@ class TaskConfig:
     terminate_on_band_exit: bool = True
     estimator_speed_kmh: float = 100.0
     estimator_wind_speed: float = 20.0
+    estimator_deck: bool = False
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
 
     def __post_init__(self) -> None:
         from .physics.params import MAX_SPEED_KMH, MIN_SPEED_KMH, is_number
 
-        for flag in ("on_bridge", "terminate_on_band_exit"):
+        for flag in ("on_bridge", "terminate_on_band_exit", "estimator_deck"):
             if not isinstance(getattr(self, flag), bool):
                 raise ValueError(f"{flag} must be True or False, got {getattr(self, flag)!r}")
         if not isinstance(self.simulation, SimulationConfig):

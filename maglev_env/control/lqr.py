@@ -45,7 +45,10 @@ gap envelope of :class:`~maglev_env.control.skyhook.GapEnvelope` (see _LQRBase);
 Estimation (LQGController): the steady-state Kalman filter of :mod:`maglev_env.estimation`
 (rail position and rate, and wind force disturbance states; the model above is its vehicle
 part). The wind states only keep the vehicle estimates unbiased; the control does not feed them
-forward (the gap feedback and integral resist them).
+forward (the gap feedback and integral resist them). With ``TaskConfig.estimator_deck`` the
+filter also carries the bridge deck's deflection d under the vertical magnets: rail motion the
+vehicle follows at low frequency like the roughness, so the control acts on q - S (rho + T d)
+with the same gains (T the deck states' share of each rail position, ``PhysicalModel.rail``).
 """
 
 from __future__ import annotations
@@ -488,8 +491,9 @@ class LQGController(_LQRBase):
 
     Each call: predict with the previous applied action (the observation's last channels),
     x_k|k-1 = A x_k-1|k-1 + B a_k-1, correct with the measured channels, then act with the LQR
-    gains of :func:`design_lqr` on q - S rho and q' of the estimate (the rail rate, wind force
-    and previous-velocity states only serve the estimate). The comfort filters run on the
+    gains of :func:`design_lqr` on q - S rho and q' of the estimate (rho + T d with the deck
+    state of ``config.estimator_deck``; the rail rate, wind force and previous-velocity states
+    only serve the estimate). The comfort filters run on the
     measured mean cabin accelerations and the gap integral on the measured gaps. Defaults: the
     recorded sweep's best (agents/tuned/lqr.md).
 
@@ -558,7 +562,7 @@ class LQGController(_LQRBase):
             s,
             est[:, m.index("q")],
             est[:, m.index("v")],
-            est[:, m.index("rho")],
+            m.rail(est),
             lay.get(x, "cabin_acc"),
             self._gaps(x),
         )

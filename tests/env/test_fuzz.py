@@ -305,6 +305,7 @@ ENV_ARGUMENTS = {
     "terminate_on_band_exit": st.booleans(),
     "estimator_speed_kmh": st.floats(1.0, 200.0),
     "estimator_wind_speed": st.floats(0.0, 30.0),
+    "estimator_deck": st.booleans(),
 }
 
 

@@ -122,3 +122,101 @@ def test_lqg_runs_the_same_filter() -> None:
     np.testing.assert_allclose(
         lqg.states.ensure(1)["x"][0], est.task.estimator.state[0], rtol=1e-5, atol=1e-9
     )
+
+
+# -- the deck-deflection states (TaskConfig.estimator_deck) -------------------------------------
+
+
+def test_estimator_deck_is_validated() -> None:
+    for value in (1, "yes", None, np.bool_(True)):
+        with pytest.raises(ValueError, match="estimator_deck must be True or False"):
+            TaskConfig(estimator_deck=value)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="estimator_deck"):
+        MaglevBridgeEnv(estimator_deck="on")
+
+
+def test_deck_states_extend_the_model_and_have_the_stated_variance() -> None:
+    import scipy.linalg
+
+    from maglev_env.estimation import DECK_DEFLECTION_STD_M, physical_model
+
+    off = physical_model(TaskConfig(speed_kmh=60.0, wind_speed=0.0))
+    on = physical_model(TaskConfig(speed_kmh=60.0, wind_speed=0.0, estimator_deck=True))
+    n = off.n
+    assert on.n == n + 2 and on.n_deck == 1 and off.n_deck == 0
+    # Without the option nothing changes; with it the old block is the same model.
+    np.testing.assert_array_equal(on.a[:n, :n], off.a)
+    np.testing.assert_array_equal(on.g[:n, : off.g.shape[1]], off.g)
+    np.testing.assert_array_equal(on.b[:n], off.b)
+    # d enters every vertical magnet's spring as its rail position does, no lateral one.
+    v, rho, deck = on.index("v"), on.index("rho"), on.index("deck")
+    np.testing.assert_allclose(on.a[v, deck][:, 0], on.a[v, rho][:, :6].sum(axis=1))
+    x = np.zeros(on.n)
+    x[rho] = 0.001
+    x[deck] = 0.05
+    np.testing.assert_allclose(on.rail(x), 0.001 + 0.05 * np.r_[np.ones(6), np.zeros(on.n_gap - 6)])
+    # Stationary covariance of the deck subsystem (continuous Lyapunov A P + P A^T + G G^T = 0):
+    # the stated deflection r.m.s.
+    d = slice(deck.start, deck.start + 2)
+    g = on.g[d]
+    p = scipy.linalg.solve_continuous_lyapunov(on.a[d, d], -g @ g.T)
+    assert np.sqrt(p[0, 0]) == pytest.approx(DECK_DEFLECTION_STD_M, rel=1e-9)
+
+
+def test_deck_states_keep_the_observation_layout_and_lqg_runs_the_same_filter() -> None:
+    from agents.lqr import LQGController
+
+    kw = {**CALM, "estimator_deck": True}
+    est = MaglevBridgeEnv(observation="estimate", estimator_wind_speed=0.0, **kw)
+    assert (
+        est.observation_space.shape
+        == MaglevBridgeEnv(observation="estimate").observation_space.shape
+    )
+    sens = MaglevBridgeEnv(**kw)
+    lqg = LQGController(sens.task.config)
+    assert lqg.kf.model.n_deck == 1
+    lqg.reset()
+    obs, _ = est.reset(seed=2)
+    n = sens.observation_space.shape[0]
+    for _ in range(50):
+        obs, *_ = est.step(lqg.act(obs[:n]))
+    lqg.act(obs[:n])
+    np.testing.assert_allclose(
+        lqg.states.ensure(1)["x"][0], est.task.estimator.state[0], rtol=1e-5, atol=1e-9
+    )
+
+
+def _heave_errors(estimator_deck: bool) -> tuple[float, float]:
+    """(displacement, rate) r.m.s. errors of the estimate's cabin heave over a passive crossing
+    of the paper bridge at 60 km/h in calm air, against the simulated state."""
+    env = MaglevBridgeEnv(
+        observation="estimate",
+        speed_kmh=60.0,
+        wind_speed=0.0,
+        estimator_speed_kmh=60.0,
+        estimator_deck=estimator_deck,
+    )
+    task = env.task
+    n = task.engine.system.n_bridge
+    sq, sv = env.observation_layout["est_q"], env.observation_layout["est_v"]
+    env.reset(seed=1_000_000)
+    eq, ev = [], []
+    for k in range(100_000):
+        obs, _, terminated, truncated, _ = env.step(np.zeros(6))
+        if k >= 500:  # past the filter's start-up
+            eq.append(obs[sq[0] + HEAVE] * sq[2] - task.engine.state.u[0, n + HEAVE])
+            ev.append(obs[sv[0] + HEAVE] * sv[2] - task.engine.state.v[0, n + HEAVE])
+        if terminated or truncated:
+            break
+    return float(np.std(eq)), float(np.std(ev))
+
+
+def test_deck_states_follow_the_deck_deflection_under_the_vehicle() -> None:
+    # The deck sags under the moving vehicle by 185 mm peak to peak (the real 404 m main span:
+    # a short route does not deflect): without the deck states the filter takes the vehicle's
+    # descent for suspension motion. Measured: heave rate error 50 % -> 10 % of its r.m.s.,
+    # displacement 70 -> 44 mm.
+    q_off, v_off = _heave_errors(False)
+    q_on, v_on = _heave_errors(True)
+    assert v_on < 0.5 * v_off
+    assert q_on < 0.8 * q_off

@@ -10,7 +10,11 @@ bridge's contact displacements Phi(x) q at the vertical magnets, differentiated 
 errors of the on-board Kalman estimate (``observation="estimate"``, :mod:`maglev_env.estimation`)
 of the cabin's heave, pitch and roll displacements and rates, against the simulated state.
 ``--estimator-deck``: the filter (of the estimate and of LQG) with its deck-deflection state
-(``TaskConfig.estimator_deck``).
+(``TaskConfig.estimator_deck``). ``--full-state``: also the full-state LQR (observation "full",
+no estimate) and, as an oracle that no vehicle has, the same LQR with its velocity feedback on
+q' - S rho_d', rho_d' the deck's true vertical rate under each magnet from the simulator: how
+much of LQG's loss on the bridge the estimate explains, and how much the velocity feedback's
+work against the deck's motion.
 docs/learning.md ("Why the bridge is harder") records the figures.
 """
 
@@ -24,10 +28,11 @@ import numpy as np
 from scipy.signal import welch
 
 from maglev_env.control import make_base
-from maglev_env.control.skyhook import ObservationLayout
+from maglev_env.control.lqr import LQRController
+from maglev_env.control.skyhook import ObservationLayout, as_batch
 from maglev_env.envs import MaglevBridgeEnv
 from maglev_env.physics.iso2631 import weighted_rms, weighted_signal
-from maglev_env.physics.vehicle import HEAVE, PITCH, ROLL
+from maglev_env.physics.vehicle import HEAVE, PITCH, ROLL, SWAY
 
 BANDS_HZ = ((0, 0.5), (0.5, 1), (1, 1.5), (1.5, 2), (2, 3), (3, 4), (4, 6), (6, 8), (8, 12))
 SETTLE_S = 5.0  # left out at the start: the filters' and the static solve's transients
@@ -75,6 +80,51 @@ def crossing(
     return out
 
 
+class _DeckFollowingLQR(LQRController):
+    """Diagnosis only: the full-state LQR with its velocity feedback on q' - S rho_d', the deck's
+    true vertical rate rho_d' under the magnets read from ``env``'s simulator (an oracle)."""
+
+    def __init__(self, env: MaglevBridgeEnv) -> None:
+        super().__init__(env.task.config)
+        self.env = env
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        x, single = as_batch(obs, self.layout)
+        s = self.states.ensure(x.shape[0])
+        q, v, gap = self.layout.get(x, "q"), self.layout.get(x, "v"), self._gaps(x)
+        rho = gap + q @ self.design.model.e_gap.T
+        vel = v[:, [HEAVE, SWAY]]
+        mean_acc = (vel - s["v_prev"]) / self.dt
+        s["v_prev"] = vel
+        engine = self.env.task.engine
+        n = engine.system.n_bridge
+        rate = np.zeros_like(rho)
+        if n:
+            phi = engine.system.contact_shapes(engine.position())[0, :6]
+            rate[:, :6] = phi @ engine.state.v[0, :n]
+        v_rel = v - rate @ self.rail_static_t
+        return self._finish(self._control(s, q, v_rel, rho, mean_acc, gap), single)
+
+
+def full_state_acc(on_bridge: bool, follow_deck: bool, speed_kmh: float, seed: int) -> np.ndarray:
+    """Cabin heave acceleration per control step under the full-state LQR (``follow_deck``: the
+    oracle :class:`_DeckFollowingLQR`)."""
+    env = MaglevBridgeEnv(
+        on_bridge=on_bridge, speed_kmh=speed_kmh, wind_speed=0.0, observation="full"
+    )
+    ctrl = _DeckFollowingLQR(env) if follow_deck else LQRController(env.task.config)
+    engine, n, dt = env.task.engine, env.task.engine.system.n_bridge, env.task.config.control_dt
+    obs, _ = env.reset(seed=seed)
+    ctrl.reset()
+    acc = []
+    while True:
+        v0 = engine.state.v[0, n + HEAVE]
+        obs, _, terminated, truncated, _ = env.step(ctrl.act(obs))
+        acc.append((engine.state.v[0, n + HEAVE] - v0) / dt)
+        if terminated or truncated:
+            return np.asarray(acc)
+
+
 def band_rms(x: np.ndarray, fs: float, lo: float, hi: float) -> float:
     """Wk-weighted r.m.s. of ``x`` between ``lo`` and ``hi`` Hz (Welch PSD, integrated)."""
     w = weighted_signal(x, fs, "Wk")
@@ -91,6 +141,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--estimator-deck",
         action="store_true",
         help="give the on-board filter its deck-deflection state (TaskConfig.estimator_deck)",
+    )
+    p.add_argument(
+        "--full-state",
+        action="store_true",
+        help="also the full-state LQR, and the oracle that follows the deck's true rate",
     )
     args = p.parse_args(argv)
     if not 0.0 < args.speed <= 200.0:
@@ -120,6 +175,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                         f"    {name}: displacement {eq.std():.2e} of {q.std():.2e}, rate "
                         f"{ev.std():.2e} of {v.std():.2e} ({100 * ev.std() / v.std():.0f} %)"
                     )
+        if args.full_state:  # fs and case: those of the crossings above
+            for follow in (False, True) if on_bridge else (False,):
+                acc = full_state_acc(on_bridge, follow, args.speed, args.seed)
+                x = acc[int(SETTLE_S * fs) :]
+                label = f"{case} lqr-full{' (oracle)' if follow else ''} cabin"
+                bands = " ".join(f"{band_rms(x, fs, lo, hi):.4f}" for lo, hi in BANDS_HZ)
+                print(f"{label:32s} {weighted_rms(x, fs, 'Wk'):.4f} | {bands}")
     return 0
 
 

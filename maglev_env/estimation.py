@@ -33,22 +33,29 @@ with a second-order shaping filter
 
 zeta_d = 1 / sqrt(2), w_d = 2 pi V / L_main. Under a load crossing a span L at speed V the
 deflection is one pulse of duration L / V, the half-wave sin(pi V t / L) of the span's
-influence line (the quasi-static moving-load response of the first mode; Fryba, Vibration of
-Solids and Structures under Moving Loads, 1972, ch. 1): the shaping filter's corner is the
-reciprocal of that duration, V / L Hz (0.041 Hz at 60 km/h on the 404 m main span; measured
-median of the deflection's PSD under the vehicle: 0.021 Hz at 60 km/h, 0.058 Hz at 140 km/h;
-corners of 1.7 to 3 times pi V / L gave the same, smallest, estimate errors at 60 km/h, the
-half-wave rate pi V / L itself a 30 % larger displacement error). The noise intensity
-4 zeta_d w_d^3 sigma_d^2 gives the stationary variance sigma_d^2 (the second-order
-Gauss-Markov process), sigma_d = DECK_DEFLECTION_STD_M. On the rigid guideway the state is
-never excited: the option is allowed there but only costs the filter a free low-frequency mode.
+influence line (the quasi-static moving-load response of the first symmetric mode; Fryba,
+Vibration of Solids and Structures under Moving Loads, 1972, ch. 1): the shaping filter's
+corner is the reciprocal of that duration, V / L Hz (0.041 Hz at 60 km/h on the 404 m main
+span; measured median of the deflection's PSD under the vehicle: 0.021 Hz at 60 km/h,
+0.058 Hz at 140 km/h; corners of 1.7 to 3 times pi V / L gave the same, smallest, estimate
+errors at 60 km/h, the half-wave rate pi V / L itself a 30 % larger displacement error). The
+noise intensity 4 zeta_d w_d^3 sigma_d^2 gives the stationary variance sigma_d^2 (the
+second-order Gauss-Markov process), sigma_d = DECK_DEFLECTION_STD_M. On the rigid guideway
+the state is never excited: the option is allowed there but only costs the filter a free
+low-frequency mode (LQG's Wk 10 % higher at 60 km/h). A second state for the deck's slope
+under the vehicle (measured 0.6-0.8 mrad r.m.s., +-2 mm at the end bogies) changed none of
+the figures below and is left out.
+
 Measured (calm air, seed 1,000,000, ``python -m agents.diagnose_bridge --estimator-deck``): on
 the bridge at 60 km/h the cabin heave rate error falls from 49 % to 10 % of its r.m.s., the
 heave displacement error from 70 to 45 mm (at 140 km/h: 33 % to 3 %, 84 to 31 mm), yet LQG's
 Wk barely moves (0.0160 -> 0.0165 at 60 km/h, 0.0591 -> 0.0570 at 140 km/h; on the rigid
 guideway 0.0105 -> 0.0116 and 0.0317 -> 0.0336): the full-state LQR, which knows the state,
 loses as much on the bridge (0.0161 against 0.0116 at 60 km/h), so the estimate is not what
-costs LQG its gain there.
+costs LQG its gain there (``agents.diagnose_bridge --full-state``: the loss is the LQR's
+absolute-velocity feedback working against the deck's modal motion at 0.2-0.25 Hz; the
+filter's deck rate is too poor to subtract from it: errors of 13-18 mm/s against 22 mm/s
+r.m.s. for every shaping filter tried, and the LQG made worse by it on both guideways).
 
 Users: the LQG controller (``agents.lqr``) and the ``observation="estimate"`` mode of the
 control task, which appends this filter's state estimate to the sensor channels

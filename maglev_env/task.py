@@ -133,7 +133,7 @@ class TaskConfig:
             filter's rail model is the roughness alone, which on the bridge takes the
             vehicle's descent with the sagging deck for suspension motion. Meant for the
             bridge; on the rigid guideway it is allowed but pointless (a state nothing
-            excites).
+            excites, which costs LQG 10 % of Wk there).
         sensor_noise_std: standard deviation of Gaussian noise on the scaled sensor channels.
         history: number of past observations stacked (1 = the current one only).
         physics_dt: Newmark step (s); must divide control_dt.

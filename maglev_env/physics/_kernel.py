@@ -7,6 +7,12 @@ written as loops over members and substeps so that a whole control step of a bat
 without Python overhead per operation. numba is optional (the ``fast`` extra); without it the
 engine uses the numpy path, which the tests compare this one against.
 
+Two forms of the physics step: :func:`_advance_range`, a scalar loop per member, and
+:func:`_advance_soa`, the same arithmetic in the same order with the members of a block as the
+innermost loop of every operation (a structure of arrays the compiler vectorises across
+members). Batches of two or more members take the second where it applies (fewer bridge modes
+than primary elements); the results are the same to the bit, which the tests check.
+
 Arguments: every entry point takes a few leading ones (counts, the task's actions), then
 ``*pk``, the packed arguments of one of the layouts declared below (PHYSICS, RECORDED, TASK).
 ``Layout.pack`` builds them on the Python side by name, and inside the kernels
@@ -20,7 +26,8 @@ fixed between calls travels in flat buffers:
 - slot 1, ``consts`` (float64): the constants, packed once;
 - slot 2, ``scratch`` (float64): the kernel's own inputs and outputs between its stages;
 - slot 3, ``members`` (float64): the per-member constants of the CoupledSystem, its
-  ``member_buffer``, located by the views it hands out (``system.kp`` ...);
+  ``member_buffer``, located by the views it hands out (``system.soa.kp`` ...: each quantity
+  stored with the member axis last, (..., B));
 - then one argument per array that changes between calls (fields, state, outputs).
 
 The declaration stays in this file with the kernels: the compiled code holds its slots and
@@ -398,6 +405,12 @@ PHYSICS = Layout(
         Field("use_rate", INTS, (), I8),  # 1: the EMS damps the irregularity rate too
         Field("use_conv", INTS, (), I8),  # 1: and the convective rail rate (coupled module)
         Field("rails", INTS, ("nc",), I8),  # rail under each magnet: 0 left, 1 right
+        # Where Phi is not zero by construction (engine.kernel_constants): the primary elements
+        # each mode moves, ascending, and how many; the modes that move each element.
+        Field("mode_rows", INTS, ("n", "npr"), I8),
+        Field("mode_nrows", INTS, ("n",), I8),
+        Field("row_modes", INTS, ("npr", "n"), I8),
+        Field("row_nmodes", INTS, ("npr",), I8),
         Field("coef", CONSTS, (8,)),  # Newmark a0 .. a7
         Field("dt", CONSTS),
         Field("x_start", CONSTS),  # vehicle-centre position at t = 0 (m)
@@ -412,18 +425,18 @@ PHYSICS = Layout(
         Field("aero_map", CONSTS, ("nv", 4)),
         Field("e_map", CONSTS, ("npr", "nv")),  # E of Eq. 10
         # Per-member constants of the CoupledSystem (Schur / Woodbury factors).
-        Field("kp", MEMBERS, ("b", "npr"), source="system.kp"),
-        Field("cp", MEMBERS, ("b", "npr"), source="system.cp"),
-        Field("cr", MEMBERS, ("b", "npr"), source="system.cr"),
-        Field("static_load", MEMBERS, ("b", "npr"), source="system.static_load"),
-        Field("lam", MEMBERS, ("b", "n"), source="system.lam"),
-        Field("damp_g", MEMBERS, ("b", "n"), source="system.damp_g"),
-        Field("mass_v", MEMBERS, ("b", "nv", "nv"), source="system.mass_v"),
-        Field("damp_v", MEMBERS, ("b", "nv", "nv"), source="system.damp_v"),
-        Field("a_vv_inv", MEMBERS, ("b", "nv", "nv"), source="system.a_vv_inv"),
-        Field("p", MEMBERS, ("b", "npr", "nv"), source="system.p"),
-        Field("pt", MEMBERS, ("b", "nv", "npr"), source="system.pt"),
-        Field("wm", MEMBERS, ("b", "npr", "npr"), source="system.wm"),
+        Field("kp", MEMBERS, ("npr", "b"), source="system.soa.kp"),
+        Field("cp", MEMBERS, ("npr", "b"), source="system.soa.cp"),
+        Field("cr", MEMBERS, ("npr", "b"), source="system.soa.cr"),
+        Field("static_load", MEMBERS, ("npr", "b"), source="system.soa.static_load"),
+        Field("lam", MEMBERS, ("n", "b"), source="system.soa.lam"),
+        Field("damp_g", MEMBERS, ("n", "b"), source="system.soa.damp_g"),
+        Field("mass_v", MEMBERS, ("nv", "nv", "b"), source="system.soa.mass_v"),
+        Field("damp_v", MEMBERS, ("nv", "nv", "b"), source="system.soa.damp_v"),
+        Field("a_vv_inv", MEMBERS, ("nv", "nv", "b"), source="system.soa.a_vv_inv"),
+        Field("p", MEMBERS, ("npr", "nv", "b"), source="system.soa.p"),
+        Field("pt", MEMBERS, ("nv", "npr", "b"), source="system.soa.pt"),
+        Field("wm", MEMBERS, ("npr", "npr", "b"), source="system.soa.wm"),
         # Held control forces (N) in; the inputs at the final time and the gap signals out.
         Field("control", SCRATCH, ("b", "npr")),
         Field("out_phi", SCRATCH, ("b", "npr", "n")),
@@ -569,7 +582,7 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
     out_wind, out_gap = unpack(pk, "out_wind"), unpack(pk, "out_gap")
     out_gap_rate = unpack(pk, "out_gap_rate")
     n_dof = u.shape[1]
-    npr = kp.shape[1]
+    npr = kp.shape[0]
     nc = npr // 2
     nv = mass_v.shape[1]
     n = n_dof - nv
@@ -641,13 +654,13 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                 fa[c] = half_rho * vr2 * cc * (1.0 if c == 1 else sign)
             # Loads on the primary elements and F(t) (Eq. 10, B.1).
             for k in range(npr):
-                sv[k] = kp[b, k] * irr[k] + control[b, k]
+                sv[k] = kp[k, b] * irr[k] + control[b, k]
                 if use_rate:
-                    sv[k] += cr[b, k] * rate[k]
+                    sv[k] += cr[k, b] * rate[k]
             for i in range(n):
                 acc = bridge_force[b, i0, i] * (1.0 - wt) + bridge_force[b, i0 + 1, i] * wt
                 for k in range(npr):
-                    acc -= phi[k, i] * (sv[k] + static_load[b, k])
+                    acc -= phi[k, i] * (sv[k] + static_load[k, b])
                 f[i] = acc
             for m in range(nv):
                 acc = 0.0
@@ -659,7 +672,7 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
             # Newmark step (CoupledSystem.step).
             if use_conv:
                 for k in range(npr):
-                    ratio = cp[b, k] / (kp[b, k] + a1 * cp[b, k])
+                    ratio = cp[k, b] / (kp[k, b] + a1 * cp[k, b])
                     for i in range(n):
                         psi[k, i] = phi[k, i] + ratio * phr[k, i]
             for i in range(n_dof):
@@ -671,11 +684,11 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                     acc += e_map[k, m] * y[n + m]
                 for i in range(n):
                     acc -= phi[k, i] * y[i]
-                gy[k] = cp[b, k] * acc
+                gy[k] = cp[k, b] * acc
             for m in range(nv):
                 acc = f[n + m]
                 for mm in range(nv):
-                    acc += mass_v[b, m, mm] * z[n + mm] + damp_v[b, m, mm] * y[n + mm]
+                    acc += mass_v[m, mm, b] * z[n + mm] + damp_v[m, mm, b] * y[n + mm]
                 for k in range(npr):
                     acc += gy[k] * e_map[k, m]
                 rhs_v[m] = acc
@@ -683,14 +696,14 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                 for k in range(npr):
                     acc = 0.0
                     for m in range(nv):
-                        acc += p[b, k, m] * rhs_v[m]
+                        acc += p[k, m, b] * rhs_v[m]
                     tmp[k] = acc - gy[k]
                 for i in range(n):
-                    acc = f[i] + z[i] + damp_g[b, i] * y[i]
+                    acc = f[i] + z[i] + damp_g[i, b] * y[i]
                     for k in range(npr):
                         acc += phi[k, i] * tmp[k]
                     rhs_g[i] = acc
-                    yl[i] = acc / lam[b, i]
+                    yl[i] = acc / lam[i, b]
             if n > 0 and n < npr:
                 # Fewer modes than primary elements: the n x n matrix diag(lam) + Phi^T W Phi
                 # that the Woodbury form inverts through npr x npr is cheaper to solve directly.
@@ -698,11 +711,11 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                     for j in range(n):
                         acc = 0.0
                         for kk in range(npr):
-                            acc += wm[b, k, kk] * psi[kk, j]
+                            acc += wm[k, kk, b] * psi[kk, j]
                         wphi[k, j] = acc
                 for i in range(n):
                     for j in range(n):
-                        acc = lam[b, i] if i == j else 0.0
+                        acc = lam[i, b] if i == j else 0.0
                         for k in range(npr):
                             acc += phi[k, i] * wphi[k, j]
                         s_mat[i, j] = acc
@@ -712,9 +725,9 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
             elif n > 0:
                 for k in range(npr):
                     for i in range(n):
-                        phi_l[k, i] = phi[k, i] / lam[b, i]
+                        phi_l[k, i] = phi[k, i] / lam[i, b]
                         if use_conv:  # else psi_l is phi_l
-                            psi_l[k, i] = psi[k, i] / lam[b, i]
+                            psi_l[k, i] = psi[k, i] / lam[i, b]
                 for k in range(npr):
                     for kk in range(npr):
                         acc = 0.0
@@ -729,13 +742,13 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                     for kk in range(npr):
                         acc2 = 1.0 if k == kk else 0.0
                         for r in range(npr):
-                            acc2 += q[k, r] * wm[b, r, kk]
+                            acc2 += q[k, r] * wm[r, kk, b]
                         cap[k, kk] = acc2
                 sol = _solve_small(cap, rhs_s)
                 for k in range(npr):
                     acc = 0.0
                     for kk in range(npr):
-                        acc += wm[b, k, kk] * sol[kk]
+                        acc += wm[k, kk, b] * sol[kk]
                     tmp[k] = acc
                 for i in range(n):
                     acc = yl[i]
@@ -751,10 +764,10 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
             for m in range(nv):
                 acc = 0.0
                 for mm in range(nv):
-                    acc += a_vv_inv[b, m, mm] * rhs_v[mm]
+                    acc += a_vv_inv[m, mm, b] * rhs_v[mm]
                 if n > 0:
                     for k in range(npr):
-                        acc += pt[b, m, k] * phix[k]
+                        acc += pt[m, k, b] * phix[k]
                 u_new[n + m] = acc
             for i in range(n_dof):
                 a_new = a0 * (u_new[i] - u[b, i]) - a2 * v[b, i] - a3 * a[b, i]
@@ -782,21 +795,527 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
             out_gap_rate[b, k] = rate[k] - rel_v
 
 
+# Members per block of the structure-of-arrays step: the block's scratch and member constants
+# (some 60 kB at 8 members) stay in the L1 / L2 caches over the substeps.
+SOA_BLOCK = 32
+
+
+@njit(cache=True)
+def _soa_applies(n, npr, n_sub):  # pragma: no cover - compiled
+    """Whether :func:`_advance_soa` steps this system: fewer bridge modes than primary
+    elements (the n x n solve; the Woodbury branch stays scalar) and at least one substep."""
+    return n < npr and n_sub > 0
+
+
+# Sums over rows of (rows, SOA_BLOCK) arrays into a (SOA_BLOCK,) accumulator, for all lanes at
+# once. Four rows per pass (fewer loads and stores of the accumulator), added one after the
+# other as the scalar loop adds them, so the result is the scalar loop's to the bit.
+
+
+@njit(cache=True, error_model="numpy")
+def _acc_dot(acc, x, y, sign):  # pragma: no cover - compiled
+    """acc += sign * sum_r x[r] * y[r] (row by row, in order); sign is +1.0 or -1.0."""
+    n_rows = x.shape[0]
+    r = 0
+    if sign > 0.0:
+        while r + 4 <= n_rows:
+            for lane in range(acc.shape[0]):
+                acc[lane] = (
+                    ((acc[lane] + x[r, lane] * y[r, lane]) + x[r + 1, lane] * y[r + 1, lane])
+                    + x[r + 2, lane] * y[r + 2, lane]
+                ) + x[r + 3, lane] * y[r + 3, lane]
+            r += 4
+        while r < n_rows:
+            for lane in range(acc.shape[0]):
+                acc[lane] += x[r, lane] * y[r, lane]
+            r += 1
+    else:
+        while r + 4 <= n_rows:
+            for lane in range(acc.shape[0]):
+                acc[lane] = (
+                    ((acc[lane] - x[r, lane] * y[r, lane]) - x[r + 1, lane] * y[r + 1, lane])
+                    - x[r + 2, lane] * y[r + 2, lane]
+                ) - x[r + 3, lane] * y[r + 3, lane]
+            r += 4
+        while r < n_rows:
+            for lane in range(acc.shape[0]):
+                acc[lane] -= x[r, lane] * y[r, lane]
+            r += 1
+
+
+@njit(cache=True, error_model="numpy")
+def _acc_dot_rows(acc, x, y, rows, n_rows, sign):  # pragma: no cover - compiled
+    """:func:`_acc_dot` over the rows ``rows[:n_rows]`` only (ascending): the others hold
+    structural zeros of Phi, whose terms add nothing (the sum is the full one's to the bit,
+    but for the sign of an exact zero)."""
+    q = 0
+    if sign > 0.0:
+        while q + 4 <= n_rows:
+            r0, r1, r2, r3 = rows[q], rows[q + 1], rows[q + 2], rows[q + 3]
+            for lane in range(acc.shape[0]):
+                acc[lane] = (
+                    ((acc[lane] + x[r0, lane] * y[r0, lane]) + x[r1, lane] * y[r1, lane])
+                    + x[r2, lane] * y[r2, lane]
+                ) + x[r3, lane] * y[r3, lane]
+            q += 4
+        while q < n_rows:
+            r0 = rows[q]
+            for lane in range(acc.shape[0]):
+                acc[lane] += x[r0, lane] * y[r0, lane]
+            q += 1
+    else:
+        while q + 4 <= n_rows:
+            r0, r1, r2, r3 = rows[q], rows[q + 1], rows[q + 2], rows[q + 3]
+            for lane in range(acc.shape[0]):
+                acc[lane] = (
+                    ((acc[lane] - x[r0, lane] * y[r0, lane]) - x[r1, lane] * y[r1, lane])
+                    - x[r2, lane] * y[r2, lane]
+                ) - x[r3, lane] * y[r3, lane]
+            q += 4
+        while q < n_rows:
+            r0 = rows[q]
+            for lane in range(acc.shape[0]):
+                acc[lane] -= x[r0, lane] * y[r0, lane]
+            q += 1
+
+
+@njit(cache=True, error_model="numpy")
+def _acc_dot2(acc, x1, y1, x2, y2):  # pragma: no cover - compiled
+    """acc += sum_r (x1[r] y1[r] + x2[r] y2[r]) (row by row, in order)."""
+    n_rows = x1.shape[0]
+    r = 0
+    while r + 2 <= n_rows:
+        for lane in range(acc.shape[0]):
+            acc[lane] = (acc[lane] + (x1[r, lane] * y1[r, lane] + x2[r, lane] * y2[r, lane])) + (
+                x1[r + 1, lane] * y1[r + 1, lane] + x2[r + 1, lane] * y2[r + 1, lane]
+            )
+        r += 2
+    while r < n_rows:
+        for lane in range(acc.shape[0]):
+            acc[lane] += x1[r, lane] * y1[r, lane] + x2[r, lane] * y2[r, lane]
+        r += 1
+
+
+@njit(cache=True, error_model="numpy")
+def _acc_scaled(acc, x, coef, first):  # pragma: no cover - compiled
+    """acc += sum_r x[r] * coef[r] over rows ``first ..`` of x (coef: one number per row)."""
+    n_rows = x.shape[0]
+    r = first
+    while r + 4 <= n_rows:
+        c0, c1, c2, c3 = (
+            coef[r - first],
+            coef[r + 1 - first],
+            coef[r + 2 - first],
+            coef[r + 3 - first],
+        )
+        for lane in range(acc.shape[0]):
+            acc[lane] = (
+                ((acc[lane] + x[r, lane] * c0) + x[r + 1, lane] * c1) + x[r + 2, lane] * c2
+            ) + x[r + 3, lane] * c3
+        r += 4
+    while r < n_rows:
+        c0 = coef[r - first]
+        for lane in range(acc.shape[0]):
+            acc[lane] += x[r, lane] * c0
+        r += 1
+
+
+@njit(cache=True)
+def _gather_lanes(dst, src, b0, nl):  # pragma: no cover - compiled
+    """dst[e, lane] = src[e, b0 + lane]: a block's columns of a (..., B) field, the lanes past
+    ``nl`` repeating the last (a short block)."""
+    for e in range(src.shape[0]):
+        row = src[e, b0 : b0 + nl]  # contiguous, indexed from 0: a plain copy loop
+        out = dst[e]
+        for lane in range(nl):
+            out[lane] = row[lane]
+        for lane in range(nl, out.shape[0]):
+            out[lane] = row[nl - 1]
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_small_soa(m, x, work):  # pragma: no cover - compiled
+    """:func:`_solve_small` for SOA_BLOCK systems side by side: m (n, n, W), x (n, W), the
+    last axis the members. Partial pivoting as there, lane by lane (rows are swapped in a lane
+    only where its pivot is off the diagonal); the elimination runs across the lanes.
+    ``work``: (W,)."""
+    n = m.shape[0]
+    for k in range(n):
+        for lane in range(x.shape[1]):
+            p = k
+            big = abs(m[k, k, lane])
+            for i in range(k + 1, n):
+                if abs(m[i, k, lane]) > big:
+                    big = abs(m[i, k, lane])
+                    p = i
+            if p != k:
+                for j in range(n):
+                    m[k, j, lane], m[p, j, lane] = m[p, j, lane], m[k, j, lane]
+                x[k, lane], x[p, lane] = x[p, lane], x[k, lane]
+        for i in range(k + 1, n):
+            for lane in range(x.shape[1]):
+                work[lane] = m[i, k, lane] / m[k, k, lane]
+            for j in range(k, n):
+                for lane in range(x.shape[1]):
+                    m[i, j, lane] -= work[lane] * m[k, j, lane]
+            for lane in range(x.shape[1]):
+                x[i, lane] -= work[lane] * x[k, lane]
+    for k in range(n - 1, -1, -1):
+        for lane in range(x.shape[1]):
+            work[lane] = x[k, lane]
+        for j in range(k + 1, n):
+            for lane in range(x.shape[1]):
+                work[lane] -= m[k, j, lane] * x[j, lane]
+        for lane in range(x.shape[1]):
+            x[k, lane] = work[lane] / m[k, k, lane]
+
+
+@njit(cache=True, error_model="numpy")
+def _advance_soa(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
+    """:func:`_advance_range` as a structure of arrays: the same arithmetic in the same order
+    for each member (the same results to the bit), with the members of a block of SOA_BLOCK as
+    the innermost loop of every operation, on (..., SOA_BLOCK) scratch and the block's member
+    constants gathered from their (..., B) storage, so that the compiler vectorises across
+    members. The per-member look-ups (contact shapes, roughness, wind, yaw coefficients) stay
+    scalar, lane by lane. Not for the Woodbury branch (``_soa_applies``).
+
+    ``pk``: PHYSICS arguments; the state (B, nd) is copied into the block's (nd, SOA_BLOCK)
+    scratch before its substeps and back after them.
+    """
+    a0, a1, a2, a3, a4, a5, a6, a7 = unpack(pk, "coef")
+    dt, x_start, use_rate = unpack(pk, "dt"), unpack(pk, "x_start"), unpack(pk, "use_rate") != 0
+    use_conv, slope = unpack(pk, "use_conv") != 0, unpack(pk, "slope_table")
+    contact_x, rails = unpack(pk, "contact_x"), unpack(pk, "rails")
+    table, grid_scale = unpack(pk, "table"), unpack(pk, "grid_scale")
+    rough_vals, rough_slopes = unpack(pk, "rough_vals"), unpack(pk, "rough_slopes")
+    rough_x0, rough_dx = unpack(pk, "rough_x0"), unpack(pk, "rough_dx")
+    wind_u, wind_dt = unpack(pk, "wind_u"), unpack(pk, "wind_dt")
+    bridge_force = unpack(pk, "bridge_force")
+    yaw_deg, yaw_coeff = unpack(pk, "yaw_deg"), unpack(pk, "yaw_coeff")
+    half_rho, aero_map, e_map = unpack(pk, "half_rho"), unpack(pk, "aero_map"), unpack(pk, "e_map")
+    kp, cp, cr = unpack(pk, "kp"), unpack(pk, "cp"), unpack(pk, "cr")
+    static_load, lam, damp_g = unpack(pk, "static_load"), unpack(pk, "lam"), unpack(pk, "damp_g")
+    mass_v, damp_v, a_vv_inv = unpack(pk, "mass_v"), unpack(pk, "damp_v"), unpack(pk, "a_vv_inv")
+    p, pt, wm = unpack(pk, "p"), unpack(pk, "pt"), unpack(pk, "wm")
+    t, steps = unpack(pk, "t"), unpack(pk, "steps")
+    speed, wind_speed = unpack(pk, "speed"), unpack(pk, "wind_speed")
+    u, v, a, control = unpack(pk, "u"), unpack(pk, "v"), unpack(pk, "a"), unpack(pk, "control")
+    out_phi, out_irr, out_rate = (
+        unpack(pk, "out_phi"),
+        unpack(pk, "out_irr"),
+        unpack(pk, "out_rate"),
+    )
+    out_wind, out_gap = unpack(pk, "out_wind"), unpack(pk, "out_gap")
+    out_gap_rate = unpack(pk, "out_gap_rate")
+    mode_rows, mode_nrows = unpack(pk, "mode_rows"), unpack(pk, "mode_nrows")
+    row_modes, row_nmodes = unpack(pk, "row_modes"), unpack(pk, "row_nmodes")
+    n_dof, n_b = u.shape[1], u.shape[0]
+    npr = kp.shape[0]
+    nc = npr // 2
+    nv = mass_v.shape[0]
+    n = n_dof - nv
+    n_grid = table.shape[0] if n > 0 else 0
+    n_rails = rough_vals.shape[1]
+    nx = rough_vals.shape[2]
+    nt = wind_u.shape[1]
+    ny = yaw_deg.shape[0]
+    if b_hi <= b_lo:
+        return
+    # Lanes per block: the members split evenly into blocks of at most SOA_BLOCK. A run-time
+    # value on purpose: with a constant one LLVM unrolls the lane loops fully and leaves them
+    # scalar (numba runs no SLP vectoriser); with a run-time one it vectorises them.
+    n_blocks = (b_hi - b_lo + SOA_BLOCK - 1) // SOA_BLOCK
+    W = (b_hi - b_lo + n_blocks - 1) // n_blocks
+    # The block's state and member constants, (..., W): contiguous rows indexed by the lane.
+    uu, vv, aa = np.zeros((n_dof, W)), np.zeros((n_dof, W)), np.zeros((n_dof, W))
+    y, z, u_new = np.zeros((n_dof, W)), np.zeros((n_dof, W)), np.zeros((n_dof, W))
+    f, rhs_v = np.zeros((n_dof, W)), np.zeros((nv, W))
+    kp_b, cp_b, cr_b, sl_b = (
+        np.zeros((npr, W)),
+        np.zeros((npr, W)),
+        np.zeros((npr, W)),
+        np.zeros((npr, W)),
+    )
+    lam_b, damp_g_b = np.zeros((n, W)), np.zeros((n, W))
+    mass_v_b, damp_v_b, a_vv_inv_b = (
+        np.zeros((nv, nv, W)),
+        np.zeros((nv, nv, W)),
+        np.zeros((nv, nv, W)),
+    )
+    p_b, pt_b, wm_b = np.zeros((npr, nv, W)), np.zeros((nv, npr, W)), np.zeros((npr, npr, W))
+    # Phi (and Psi) in both orders: rows of a primary element (npr, n, W) and rows of a mode
+    # (n, npr, W), so that each sum below runs over contiguous (rows, W) slices.
+    phi, phr = np.zeros((npr, n, W)), np.zeros((npr, n, W))
+    phi_t = np.zeros((n, npr, W))
+    psi_own, psi_t_own = np.zeros((npr, n, W)), np.zeros((n, npr, W))
+    psi, psi_t = (psi_own, psi_t_own) if use_conv else (phi, phi_t)
+    wphi_t, s_mat = np.zeros((n, npr, W)), np.zeros((n, n, W))
+    irr, rate, sv, gy = (
+        np.zeros((npr, W)),
+        np.zeros((npr, W)),
+        np.zeros((npr, W)),
+        np.zeros((npr, W)),
+    )
+    svl = np.zeros((npr, W))
+    ctl, tmp, phix = np.zeros((npr, W)), np.zeros((npr, W)), np.zeros((npr, W))
+    fa, rhs_g = np.zeros((4, W)), np.zeros((n, W))
+    tn, uw, wt, work = np.zeros(W), np.zeros(W), np.zeros(W), np.zeros(W)
+    e_map_t = np.ascontiguousarray(e_map.T)  # (nv, npr): E's column m as a row
+    src, cell = np.zeros(W, dtype=np.int64), np.zeros(W, dtype=np.int64)
+    xl, sp, w0, w1 = np.zeros(W), np.zeros(W), np.zeros(W), np.zeros(W)
+    for b0 in range(b_lo, b_hi, W):
+        # Lanes past the last member of a short block repeat it (results not written back).
+        nl = min(W, b_hi - b0)
+        for lane in range(W):
+            src[lane] = b0 + min(lane, nl - 1)
+        for lane in range(W):
+            b = src[lane]
+            tn[lane] = t[b]
+            sp[lane] = speed[b]
+            for i in range(n_dof):
+                uu[i, lane] = u[b, i]
+                vv[i, lane] = v[b, i]
+                aa[i, lane] = a[b, i]
+            for k in range(npr):
+                ctl[k, lane] = control[b, k]
+        _gather_lanes(kp_b, kp, b0, nl)
+        _gather_lanes(cp_b, cp, b0, nl)
+        _gather_lanes(cr_b, cr, b0, nl)
+        _gather_lanes(sl_b, static_load, b0, nl)
+        _gather_lanes(lam_b, lam, b0, nl)
+        _gather_lanes(damp_g_b, damp_g, b0, nl)
+        _gather_lanes(mass_v_b.reshape((nv * nv, W)), mass_v.reshape((nv * nv, n_b)), b0, nl)
+        _gather_lanes(damp_v_b.reshape((nv * nv, W)), damp_v.reshape((nv * nv, n_b)), b0, nl)
+        _gather_lanes(a_vv_inv_b.reshape((nv * nv, W)), a_vv_inv.reshape((nv * nv, n_b)), b0, nl)
+        _gather_lanes(p_b.reshape((npr * nv, W)), p.reshape((npr * nv, n_b)), b0, nl)
+        _gather_lanes(pt_b.reshape((nv * npr, W)), pt.reshape((nv * npr, n_b)), b0, nl)
+        _gather_lanes(wm_b.reshape((npr * npr, W)), wm.reshape((npr * npr, n_b)), b0, nl)
+        for _ in range(n_sub):
+            # Contact shapes Phi at t_n+1 from the per-magnet table (as _advance_range): the
+            # grid cell and weights lane by lane, then the rows for all lanes at once (a zero
+            # weight pair off the bridge gives Phi = 0 there).
+            for lane in range(W):
+                tn[lane] = tn[lane] + dt
+                xl[lane] = x_start + sp[lane] * tn[lane]
+            if n > 0:
+                for j in range(nc):
+                    for lane in range(W):
+                        s = (xl[lane] + contact_x[j]) * grid_scale
+                        if s >= 0.0 and s <= n_grid - 1:
+                            i0 = min(int(s), n_grid - 2)
+                            w = s - i0
+                            cell[lane] = i0
+                            w0[lane] = 1.0 - w
+                            w1[lane] = w
+                        else:
+                            cell[lane] = 0
+                            w0[lane] = w1[lane] = 0.0
+                    for r in range(2):
+                        k = r * nc + j
+                        for i in range(n):
+                            for lane in range(W):
+                                value = (
+                                    table[cell[lane], j, r, i] * w0[lane]
+                                    + table[cell[lane] + 1, j, r, i] * w1[lane]
+                                )
+                                phi[k, i, lane] = value
+                                phi_t[i, k, lane] = value
+                            if use_conv:
+                                for lane in range(W):
+                                    phr[k, i, lane] = sp[lane] * (
+                                        slope[cell[lane], j, r, i] * w0[lane]
+                                        + slope[cell[lane] + 1, j, r, i] * w1[lane]
+                                    )
+            # The other inputs, member by member (gathers from the member's tables).
+            for lane in range(W):
+                b = src[lane]
+                x = xl[lane]
+                for j in range(nc):
+                    # Roughness (Eq. 11) under magnet j on the member's grid.
+                    s = (x + contact_x[j] - rough_x0) / rough_dx
+                    s = min(max(s, 0.0), nx - 1.0)
+                    k0 = min(int(s), nx - 2)
+                    w = s - k0
+                    rail = min(rails[j], n_rails - 1)
+                    irr[j, lane] = (
+                        rough_vals[b, rail, k0] * (1.0 - w) + rough_vals[b, rail, k0 + 1] * w
+                    )
+                    rate[j, lane] = speed[b] * (
+                        rough_slopes[b, rail, k0] * (1.0 - w) + rough_slopes[b, rail, k0 + 1] * w
+                    )
+                # Wind tables, linear in time; quasi-steady cabin loads (Eq. 8-9).
+                st = min(max(tn[lane] / wind_dt, 0.0), nt - 1.0)
+                i0 = min(int(st), nt - 2)
+                wt[lane] = st - i0
+                uw[lane] = wind_u[b, i0] * (1.0 - wt[lane]) + wind_u[b, i0 + 1] * wt[lane]
+                cw = wind_speed[b] + uw[lane]
+                vr2 = cw * cw + speed[b] * speed[b]
+                yaw = math.degrees(math.atan2(abs(cw), speed[b]))
+                iy = 0
+                while iy < ny - 2 and yaw_deg[iy + 1] <= yaw:
+                    iy += 1
+                wy = (yaw - yaw_deg[iy]) / (yaw_deg[iy + 1] - yaw_deg[iy])
+                sign = -1.0 if cw < 0.0 else 1.0
+                for c in range(4):
+                    cc = yaw_coeff[iy, c] * (1.0 - wy) + yaw_coeff[iy + 1, c] * wy
+                    fa[c, lane] = half_rho * vr2 * cc * (1.0 if c == 1 else sign)
+                for i in range(n):
+                    f[i, lane] = (
+                        bridge_force[b, i0, i] * (1.0 - wt[lane])
+                        + bridge_force[b, i0 + 1, i] * wt[lane]
+                    )
+            # Loads on the primary elements and F(t) (Eq. 10, B.1).
+            for k in range(npr):
+                for lane in range(W):
+                    sv[k, lane] = kp_b[k, lane] * irr[k, lane] + ctl[k, lane]
+                if use_rate:
+                    for lane in range(W):
+                        sv[k, lane] += cr_b[k, lane] * rate[k, lane]
+                for lane in range(W):
+                    svl[k, lane] = sv[k, lane] + sl_b[k, lane]
+            for i in range(n):
+                _acc_dot_rows(f[i], phi_t[i], svl, mode_rows[i], mode_nrows[i], -1.0)
+            for m in range(nv):
+                fm = f[n + m]
+                for lane in range(W):
+                    fm[lane] = 0.0
+                _acc_scaled(fm, sv, e_map_t[m], 0)
+                _acc_scaled(fm, fa, aero_map[m], 0)
+            # Newmark step (CoupledSystem.step).
+            if use_conv:
+                for k in range(npr):
+                    for lane in range(W):
+                        work[lane] = cp_b[k, lane] / (kp_b[k, lane] + a1 * cp_b[k, lane])
+                    for i in range(n):
+                        for lane in range(W):
+                            value = phi[k, i, lane] + work[lane] * phr[k, i, lane]
+                            psi[k, i, lane] = value
+                            psi_t[i, k, lane] = value
+            for i in range(n_dof):
+                for lane in range(W):
+                    y[i, lane] = a1 * uu[i, lane] + a4 * vv[i, lane] + a5 * aa[i, lane]
+                    z[i, lane] = a0 * uu[i, lane] + a2 * vv[i, lane] + a3 * aa[i, lane]
+            for k in range(npr):
+                for lane in range(W):
+                    work[lane] = 0.0
+                _acc_scaled(work, y, e_map[k], n)
+                _acc_dot_rows(work, phi[k], y, row_modes[k], row_nmodes[k], -1.0)
+                for lane in range(W):
+                    gy[k, lane] = cp_b[k, lane] * work[lane]
+            for m in range(nv):
+                for lane in range(W):
+                    rhs_v[m, lane] = f[n + m, lane]
+                _acc_dot2(rhs_v[m], mass_v_b[m], z[n:], damp_v_b[m], y[n:])
+                _acc_scaled(rhs_v[m], gy, e_map_t[m], 0)
+            if n > 0:
+                for k in range(npr):
+                    for lane in range(W):
+                        work[lane] = 0.0
+                    _acc_dot(work, p_b[k], rhs_v, 1.0)
+                    for lane in range(W):
+                        tmp[k, lane] = work[lane] - gy[k, lane]
+                for i in range(n):
+                    for lane in range(W):
+                        rhs_g[i, lane] = f[i, lane] + z[i, lane] + damp_g_b[i, lane] * y[i, lane]
+                    _acc_dot_rows(rhs_g[i], phi_t[i], tmp, mode_rows[i], mode_nrows[i], 1.0)
+                # diag(lam) + Phi^T Wm Psi, solved directly (n < npr: _soa_applies).
+                for k in range(npr):
+                    for j in range(n):
+                        for lane in range(W):
+                            work[lane] = 0.0
+                        _acc_dot_rows(work, wm_b[k], psi_t[j], mode_rows[j], mode_nrows[j], 1.0)
+                        for lane in range(W):
+                            wphi_t[j, k, lane] = work[lane]
+                for i in range(n):
+                    for j in range(n):
+                        sij = s_mat[i, j]
+                        for lane in range(W):
+                            sij[lane] = lam_b[i, lane] if i == j else 0.0
+                        _acc_dot_rows(sij, phi_t[i], wphi_t[j], mode_rows[i], mode_nrows[i], 1.0)
+                _solve_small_soa(s_mat, rhs_g, work)
+                for i in range(n):
+                    for lane in range(W):
+                        u_new[i, lane] = rhs_g[i, lane]
+                # Phi x of the new bridge coordinates, for the vehicle block.
+                for k in range(npr):
+                    for lane in range(W):
+                        phix[k, lane] = 0.0
+                    _acc_dot_rows(phix[k], psi[k], u_new, row_modes[k], row_nmodes[k], 1.0)
+            for m in range(nv):
+                um = u_new[n + m]
+                for lane in range(W):
+                    um[lane] = 0.0
+                _acc_dot(um, a_vv_inv_b[m], rhs_v, 1.0)
+                if n > 0:
+                    _acc_dot(um, pt_b[m], phix, 1.0)
+            for i in range(n_dof):
+                for lane in range(W):
+                    a_new = (
+                        a0 * (u_new[i, lane] - uu[i, lane]) - a2 * vv[i, lane] - a3 * aa[i, lane]
+                    )
+                    vv[i, lane] += a6 * aa[i, lane] + a7 * a_new
+                    aa[i, lane] = a_new
+                    uu[i, lane] = u_new[i, lane]
+        for lane in range(nl):
+            b = b0 + lane
+            t[b] = tn[lane]
+            steps[b] += n_sub
+            for i in range(n_dof):
+                u[b, i] = uu[i, lane]
+                v[b, i] = vv[i, lane]
+                a[b, i] = aa[i, lane]
+            for k in range(npr):
+                for i in range(n):
+                    out_phi[b, k, i] = phi[k, i, lane]
+                out_irr[b, k] = irr[k, lane]
+                out_rate[b, k] = rate[k, lane]
+            out_wind[b] = uw[lane]
+            for k in range(npr):
+                rel = 0.0
+                rel_v = 0.0
+                for m in range(nv):
+                    rel += e_map[k, m] * uu[n + m, lane]
+                    rel_v += e_map[k, m] * vv[n + m, lane]
+                for i in range(n):
+                    rel -= phi[k, i, lane] * uu[i, lane]
+                    rel_v -= phi[k, i, lane] * vv[i, lane] + phr[k, i, lane] * uu[i, lane]
+                out_gap[b, k] = irr[k, lane] - rel
+                out_gap_rate[b, k] = rate[k, lane] - rel_v
+
+
+@njit(cache=True)
+def _advance(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
+    """Members ``b_lo .. b_hi - 1``: :func:`_advance_soa` where it applies and the range has
+    more than one member, else :func:`_advance_range` (the same results)."""
+    n = unpack(pk, "u").shape[1] - unpack(pk, "mass_v").shape[0]
+    if b_hi - b_lo > 1 and _soa_applies(n, unpack(pk, "kp").shape[0], n_sub):
+        _advance_soa(b_lo, b_hi, n_sub, pk)
+    else:
+        _advance_range(b_lo, b_hi, n_sub, pk)
+
+
 @njit(cache=True, parallel=True)
 def _advance_parallel(n_chunks, n_sub, pk):  # pragma: no cover - compiled
-    """:func:`_advance_range` of all members in ``n_chunks`` chunks on numba's threads.
+    """:func:`_advance` of all members in ``n_chunks`` chunks on numba's threads.
 
-    Members are independent, so each chunk is the serial loop on its own scratch space; the
+    Members are independent, so each chunk is the serial step on its own scratch space; the
     result is the same to the bit.
     """
     n_b = unpack(pk, "u").shape[0]
     for c in prange(n_chunks):
-        _advance_range(c * n_b // n_chunks, (c + 1) * n_b // n_chunks, n_sub, pk)
+        _advance(c * n_b // n_chunks, (c + 1) * n_b // n_chunks, n_sub, pk)
 
 
 @njit(cache=True)
 def control_step(n_sub, *pk):  # pragma: no cover - compiled
     """Advance every member ``n_sub`` physics steps under the held ``control`` (PHYSICS)."""
+    _advance(0, unpack(pk, "u").shape[0], n_sub, pk)
+
+
+@njit(cache=True)
+def control_step_scalar(n_sub, *pk):  # pragma: no cover - compiled
+    """:func:`control_step` by the scalar loop per member (:func:`_advance_range`) whatever
+    the batch: the reference of the structure-of-arrays step (tests, bench)."""
     _advance_range(0, unpack(pk, "u").shape[0], n_sub, pk)
 
 
@@ -993,5 +1512,5 @@ def task_step_packed(n_sub, n_chunks, action_in, *pk):  # pragma: no cover - com
     if n_chunks > 1:  # members in chunks on numba's threads (see PARALLEL_MIN_BATCH)
         _advance_parallel(n_chunks, n_sub, physics)
     else:
-        _advance_range(0, b, n_sub, physics)
+        _advance(0, b, n_sub, physics)
     _task_post(pk)

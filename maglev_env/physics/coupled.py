@@ -98,10 +98,13 @@ MEMBER_FIELDS = (
 
 
 class _MemberField:
-    """A per-member array of CoupledSystem: a view into its ``member_buffer``.
+    """A per-member array of CoupledSystem: a view into its ``member_buffer``, (B, ...).
 
-    Made on each access, so that a copy or a pickle of the system (which copies the buffer)
-    stays consistent; written in place (``system.kp[i] = ...``), never rebound.
+    The buffer holds each field with the member axis last, (..., B) (see
+    :attr:`CoupledSystem.soa`), so that the compiled step reads one quantity of consecutive
+    members from consecutive addresses and vectorises across them; this view puts the member
+    axis first. Made on each access, so that a copy or a pickle of the system (which copies
+    the buffer) stays consistent; written in place (``system.kp[i] = ...``), never rebound.
     """
 
     def __set_name__(self, owner: type, name: str) -> None:
@@ -110,13 +113,25 @@ class _MemberField:
     def __get__(self, obj: CoupledSystem | None, objtype: type | None = None) -> Any:
         if obj is None:
             return self
-        start, stop, shape = obj._member_slices[self.name]
-        return obj.member_buffer[start:stop].reshape(shape)
+        view = obj._soa_view(self.name)
+        return view.transpose((view.ndim - 1, *range(view.ndim - 1)))  # member axis first
 
     def __set__(self, obj: CoupledSystem, value: Any) -> None:
         raise AttributeError(
             f"{self.name} is a view into member_buffer: assign into it ({self.name}[i] = ...)"
         )
+
+
+class _SoAViews:
+    """``CoupledSystem.soa``: each per-member constant as a contiguous (..., B) view."""
+
+    def __init__(self, system: CoupledSystem) -> None:
+        self._system = system
+
+    def __getattr__(self, name: str) -> FloatArray:
+        if name not in MEMBER_FIELDS:
+            raise AttributeError(name)
+        return self._system._soa_view(name)
 
 
 class CoupledSystem:
@@ -222,11 +237,12 @@ class CoupledSystem:
             "wm": (b, npr, npr),
         }
         assert tuple(shapes) == MEMBER_FIELDS
+        # Stored member axis last (_MemberField): (..., B), contiguous.
         self._member_slices: dict[str, tuple[int, int, tuple[int, ...]]] = {}
         start = 0
         for name, shape in shapes.items():
             size = math.prod(shape)
-            self._member_slices[name] = (start, start + size, shape)
+            self._member_slices[name] = (start, start + size, (*shape[1:], shape[0]))
             start += size
         self.member_buffer = np.zeros(start)
         added = None if added_damping_ratio is None else np.asarray(added_damping_ratio, float)
@@ -234,6 +250,16 @@ class CoupledSystem:
             added = np.broadcast_to(added, (b, n))
         for i, model in enumerate(models):
             self.set_member(i, model, None if added is None else added[i])
+
+    def _soa_view(self, name: str) -> FloatArray:
+        start, stop, shape = self._member_slices[name]
+        return self.member_buffer[start:stop].reshape(shape)
+
+    @property
+    def soa(self) -> _SoAViews:
+        """The per-member constants as stored, member axis last: ``system.soa.kp`` is the
+        contiguous (2nc, B) array of which ``system.kp`` (B, 2nc) is the transposed view."""
+        return _SoAViews(self)
 
     def set_member(
         self, i: int, vehicle: VehicleModel, added_damping_ratio: FloatArray | None = None
@@ -270,11 +296,13 @@ class CoupledSystem:
         d = self.kp[i] + c.a1 * self.cp[i]
         a_vv = c.a0 * vehicle.mass + c.a1 * vehicle.damping + vehicle.stiffness
         a_vv = a_vv + self.E.T @ (d[:, None] * self.E)
-        self.a_vv_inv[i] = np.linalg.inv(a_vv)
+        a_vv_inv = np.linalg.inv(a_vv)
         de = d[:, None] * self.E  # D E
-        self.p[i] = de @ self.a_vv_inv[i]  # D E A_vv^-1
-        self.pt[i] = self.p[i].T
-        self.wm[i] = np.diag(d) - self.p[i] @ de.T
+        p = de @ a_vv_inv  # D E A_vv^-1 (on contiguous operands; the stored views are strided)
+        self.a_vv_inv[i] = a_vv_inv
+        self.p[i] = p
+        self.pt[i] = p.T
+        self.wm[i] = np.diag(d) - p @ de.T
 
     # -- geometry -------------------------------------------------------------------------------
 
@@ -422,6 +450,13 @@ class CoupledSystem:
         c = self.coef
         n = self.n_bridge
         u, v, a = state.u, state.v, state.a
+        # The member constants as (B, ...) contiguous copies: the stored (..., B) order would
+        # send the batched products down numpy's strided loops, whose rounding differs from a
+        # single member's.
+        mass_v, damp_v, a_vv_inv, p, pt, wm = (
+            np.ascontiguousarray(x)
+            for x in (self.mass_v, self.damp_v, self.a_vv_inv, self.p, self.pt, self.wm)
+        )
         y = c.a1 * u + c.a4 * v
         z = c.a0 * u + c.a2 * v + c.a3 * a
         if c.a5:
@@ -432,12 +467,12 @@ class CoupledSystem:
         if n:
             gy -= _mv(phi_next, y[:, :n])
         cgy = self.cp * gy
-        rhs_v = force_next[:, n:] + _mv(self.mass_v, z[:, n:]) + _mv(self.damp_v, yv) + cgy @ self.E
+        rhs_v = force_next[:, n:] + _mv(mass_v, z[:, n:]) + _mv(damp_v, yv) + cgy @ self.E
         u_new = np.empty_like(u)
         if n:
             # Schur complement on the vehicle: rhs_g + Phi^T (P rhs_v) - Phi^T (c_p G y).
             rhs_g = force_next[:, :n] + z[:, :n] + self.damp_g * y[:, :n]
-            rhs_g += _mtv(phi_next, _mv(self.p, rhs_v) - cgy)
+            rhs_g += _mtv(phi_next, _mv(p, rhs_v) - cgy)
             # Woodbury: (Lambda + Phi^T Wm Phi)^-1 without inverting Wm.
             yl = rhs_g / self.lam
             phi_l = phi_next / self.lam[:, None, :]
@@ -446,13 +481,13 @@ class CoupledSystem:
                 # S = Lambda + Phi^T Wm Psi, Psi = Phi + diag(c_p / D) Phi_t (module docstring).
                 psi = phi_next + (self.cp / (self.kp + c.a1 * self.cp))[..., None] * phi_rate
                 psi_l = psi / self.lam[:, None, :]
-            cap = self.eye_p + (psi_l @ phi_next.transpose(0, 2, 1)) @ self.wm
+            cap = self.eye_p + (psi_l @ phi_next.transpose(0, 2, 1)) @ wm
             s = np.linalg.solve(cap, _mv(psi, yl)[..., None])[..., 0]
-            xg = yl - _mtv(phi_l, _mv(self.wm, s))
+            xg = yl - _mtv(phi_l, _mv(wm, s))
             u_new[:, :n] = xg
-            u_new[:, n:] = _mv(self.a_vv_inv, rhs_v) + _mv(self.pt, _mv(psi, xg))
+            u_new[:, n:] = _mv(a_vv_inv, rhs_v) + _mv(pt, _mv(psi, xg))
         else:
-            u_new[:, n:] = _mv(self.a_vv_inv, rhs_v)
+            u_new[:, n:] = _mv(a_vv_inv, rhs_v)
         a_new = c.a0 * (u_new - u) - c.a2 * v - c.a3 * a
         v += c.a6 * a + c.a7 * a_new
         state.u = u_new

@@ -81,6 +81,15 @@ def validate_member(
         raise ValueError(f"load must be in [0, 1] (0 empty, 1 fully loaded), got {load!r}")
 
 
+def _index_lists(mask: np.ndarray) -> np.ndarray:
+    """Row r: the column indices where ``mask[r]`` is true, ascending, padded with zeros."""
+    out = np.zeros(mask.shape, dtype=np.int64)
+    for r, row in enumerate(mask):
+        where = np.flatnonzero(row)
+        out[r, : where.size] = where
+    return out
+
+
 class CrossingEngine:
     """Batch of crossings on one route, stepped together.
 
@@ -482,8 +491,20 @@ class CrossingEngine:
         n = sysm.n_bridge
         c = sysm.coef
         table = sysm.contact_table if n else np.zeros((2, self.n_contacts, 2, 0))
+        # Phi's structural zeros (a vertical mode moves no lateral row, ...): the entries of the
+        # contact and slope tables that are zero along the whole bridge, which the
+        # structure-of-arrays step skips.
+        moves = np.abs(table).max(axis=0, initial=0.0) > 0.0  # (nc, 2, n)
+        if sysm.slope_table is not None:
+            moves |= np.abs(sysm.slope_table).max(axis=0, initial=0.0) > 0.0
+        moves = moves.transpose(1, 0, 2).reshape(2 * self.n_contacts, n)  # (npr, n): Phi's rows
+        mode_rows, row_modes = _index_lists(moves.T), _index_lists(moves)
         return {
             "use_rate": int(sysm.include_irregularity_rate),
+            "mode_rows": mode_rows,
+            "mode_nrows": moves.sum(axis=0),
+            "row_modes": row_modes,
+            "row_nmodes": moves.sum(axis=1),
             "use_conv": int(sysm.slope_table is not None),
             "rails": self.rails,
             "coef": [c.a0, c.a1, c.a2, c.a3, c.a4, c.a5, c.a6, c.a7],

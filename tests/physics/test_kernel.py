@@ -186,6 +186,55 @@ def test_parallel_kernel_equals_serial_kernel_to_the_bit() -> None:
 
 
 @needs_numba
+@pytest.mark.parametrize(
+    ("on_bridge", "kwargs"),
+    [
+        (True, {}),
+        (True, {"include_irregularity_rate": True, "include_convective_rate": True}),
+        (False, {"include_irregularity_rate": True}),
+    ],
+    ids=["bridge", "bridge-rates", "ground"],
+)
+def test_structure_of_arrays_step_equals_scalar_step_to_the_bit(
+    on_bridge: bool, kwargs: dict
+) -> None:
+    # 37 members: more than one block of _kernel.SOA_BLOCK lanes, the last one short (its
+    # lanes past the last member repeat it); members at other speeds, winds and payloads, so
+    # that each lane has its own contact cells, wind cells and constants.
+    b = 37
+    assert b > _kernel.SOA_BLOCK and b % _kernel.SOA_BLOCK
+    engines = [
+        CrossingEngine(SimulationConfig(**kwargs), on_bridge, batch_size=b) for _ in range(2)
+    ]
+    for engine in engines:
+        for i in range(b):
+            v, u, load = 60.0 + 2.0 * i, 0.7 * i, (i % 5) / 4
+            engine.reset_member(i, v, u, load, np.random.default_rng(100 + i))
+    rng = np.random.default_rng(2)
+    for _ in range(400):  # 4 s: the fast members reach the deck
+        control = rng.uniform(-5e3, 5e3, (b, 12))
+        outs = []
+        for step, engine in zip(
+            (_kernel.control_step_scalar, _kernel.control_step), engines, strict=True
+        ):
+            packed = engine._kernel_packed()
+            scratch = np.empty(packed.scratch_size)
+            packed.view(scratch, "control")[...] = control
+            step(5, *packed.arguments(engine, scratch))
+            outs.append(scratch)
+        np.testing.assert_array_equal(outs[1], outs[0])  # outputs and gap signals
+    ref, soa = engines
+    for name in ("u", "v", "a"):
+        np.testing.assert_array_equal(getattr(soa.state, name), getattr(ref.state, name))
+    np.testing.assert_array_equal(soa.t, ref.t)
+    np.testing.assert_array_equal(soa.steps, ref.steps)
+    n = ref.system.n_bridge
+    assert np.abs(ref.state.u[:, n:]).max() > 0
+    if on_bridge:
+        assert np.abs(ref.state.u[:, :n]).max() > 0  # the bridge moves under the vehicles
+
+
+@needs_numba
 def test_threaded_task_step_equals_numpy_task_step() -> None:
     from maglev_env.task import SuspensionTask, TaskConfig
 
@@ -353,7 +402,7 @@ def test_pack_refuses_wrong_shapes_and_names() -> None:
         _kernel.PHYSICS.pack(owner, {k: v for k, v in values.items() if k != "dt"})
     with pytest.raises(ValueError, match="does not match"):
         _kernel.PHYSICS.pack(owner, {**values, "contact_x": np.zeros(DIMS["nc"] + 1)})
-    owner.system.kp = owner.system.kp.copy()  # not a view into the member buffer
+    owner.system.soa.kp = owner.system.soa.kp.copy()  # not a view into the member buffer
     with pytest.raises(ValueError, match="view into the member buffer"):
         _kernel.PHYSICS.pack(owner, values)
 
@@ -386,7 +435,9 @@ def test_engine_and_task_pack_the_arrays_they_step() -> None:
     for name in ("kp", "cp", "cr", "static_load", "lam", "damp_g", "mass_v", "damp_v"):
         got = _kernel.unpack(pk, name)
         assert np.shares_memory(got, sysm.member_buffer), name
-        np.testing.assert_array_equal(got, getattr(sysm, name), err_msg=name)
+        # Stored member axis last: the kernel's (..., B) is the system's (B, ...) transposed.
+        assert got.flags.c_contiguous and got.shape[-1] == 2, name
+        np.testing.assert_array_equal(got, np.moveaxis(getattr(sysm, name), 0, -1), err_msg=name)
     for name, want in engine.kernel_constants().items():
         np.testing.assert_array_equal(_kernel.unpack(pk, name), want, err_msg=name)
     for f in _kernel.TASK.fields:

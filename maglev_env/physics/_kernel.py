@@ -10,8 +10,8 @@ engine uses the numpy path, which the tests compare this one against.
 Two forms of the physics step: :func:`_advance_range`, a scalar loop per member, and
 :func:`_advance_soa`, the same arithmetic in the same order with the members of a block as the
 innermost loop of every operation (a structure of arrays the compiler vectorises across
-members). Batches of two or more members take the second where it applies (fewer bridge modes
-than primary elements); the results are the same to the bit, which the tests check.
+members). Batches of SOA_MIN_MEMBERS or more take the second where it applies (fewer bridge
+modes than primary elements); the results are the same to the bit, which the tests check.
 
 Arguments: every entry point takes a few leading ones (counts, the task's actions), then
 ``*pk``, the packed arguments of one of the layouts declared below (PHYSICS, RECORDED, TASK).
@@ -795,6 +795,12 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
             out_gap_rate[b, k] = rate[k] - rel_v
 
 
+# Ranges of at least this many members take the structure-of-arrays step: each of its lane
+# loops carries a fixed cost (numba marks no array as free of aliases, so LLVM checks their
+# overlap at run time), which smaller blocks do not repay (measured: 0.3 x the scalar loop at 2
+# members, 0.7 x at 8, even at 16, 1.5 x at 256).
+SOA_MIN_MEMBERS = 16
+
 # Members per block of the structure-of-arrays step: the block's scratch and member constants
 # (some 60 kB at 8 members) stay in the L1 / L2 caches over the substeps.
 SOA_BLOCK = 32
@@ -1286,9 +1292,9 @@ def _advance_soa(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
 @njit(cache=True)
 def _advance(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
     """Members ``b_lo .. b_hi - 1``: :func:`_advance_soa` where it applies and the range has
-    more than one member, else :func:`_advance_range` (the same results)."""
+    SOA_MIN_MEMBERS or more, else :func:`_advance_range` (the same results)."""
     n = unpack(pk, "u").shape[1] - unpack(pk, "mass_v").shape[0]
-    if b_hi - b_lo > 1 and _soa_applies(n, unpack(pk, "kp").shape[0], n_sub):
+    if b_hi - b_lo >= SOA_MIN_MEMBERS and _soa_applies(n, unpack(pk, "kp").shape[0], n_sub):
         _advance_soa(b_lo, b_hi, n_sub, pk)
     else:
         _advance_range(b_lo, b_hi, n_sub, pk)

@@ -1520,3 +1520,21 @@ def task_step_packed(n_sub, n_chunks, action_in, *pk):  # pragma: no cover - com
     else:
         _advance(0, b, n_sub, physics)
     _task_post(pk)
+
+
+# -- the wind field's synthesis -------------------------------------------------------------------
+
+
+@njit(cache=True)
+def span_recursion(lines, rho):  # pragma: no cover - compiled
+    """X_j += rho_j X_{j-1} along the first axis, in place: ``lines`` (N_nodes, c, 2 N)
+    float32, the real view of complex lines (re, im interleaved), ``rho`` (N_nodes - 1, c, N)
+    float32. The same float32 products and sums as numpy's complex64 loop, one node at a time
+    (a real rho times a complex line is rho re, rho im), without its 2 (N_nodes - 1) calls."""
+    n_nodes, n_comp, n_lines = lines.shape[0], rho.shape[1], rho.shape[2]
+    for j in range(1, n_nodes):
+        for c in range(n_comp):
+            for m in range(n_lines):
+                r = rho[j - 1, c, m]
+                lines[j, c, 2 * m] += r * lines[j - 1, c, 2 * m]
+                lines[j, c, 2 * m + 1] += r * lines[j - 1, c, 2 * m + 1]

@@ -418,8 +418,21 @@ class CoupledSystem:
     ) -> FloatArray:
         """Solution of K X = F for one member (phi (2nc, n), force (n_dof,), K as
         :meth:`matrices` with ``phi_rate``)."""
-        _, _, k = self.matrices(phi, member, phi_rate)
+        k = self.stiffness(phi, member, phi_rate)
         return np.asarray(np.linalg.solve(k, force), dtype=np.float64)
+
+    def stiffness(
+        self, phi: FloatArray, member: int = 0, phi_rate: FloatArray | None = None
+    ) -> FloatArray:
+        """The K of :meth:`matrices` alone (the same operations, without M and C)."""
+        n = self.n_bridge
+        g = np.hstack([-phi, self.E])
+        stiff = g.T @ (self.kp[member][:, None] * g)
+        stiff[:n, :n] += np.diag(self.omega2[member])
+        stiff[n:, n:] += self.stiff_v[member]
+        if phi_rate is not None and n:
+            stiff[:, :n] -= g.T @ (self.cp[member][:, None] * phi_rate)
+        return stiff
 
     def acceleration(self, state: CoupledState, phi: FloatArray, force: FloatArray) -> FloatArray:
         """M^-1 (F - C v - K u): the acceleration that satisfies Eq. 10 for the given state."""

@@ -243,7 +243,14 @@ class CrossingEngine:
         self._last_wind = spectrum
         nt = spectrum.nt
         self._ensure_wind_rows(nt)
-        u = spectrum.samples(0)
+        added = None
+        if self.bridge is not None:
+            added, static, per_u, per_w = self._bridge_wind_maps(wind_speed)
+            # w enters the modal forces only: combined before its FFT (6 instead of 39), in
+            # the same batched FFT as u.
+            u, w_forces = spectrum.samples_with(per_w)
+        else:
+            u = spectrum.samples(0)
         # u at the vehicle on the wind time grid (WindField.at at the samples, u only): linear
         # between the two nodes around it, on the uniform node grid; the vehicle stays within
         # the nodes, which reach one spacing beyond the route.
@@ -256,12 +263,9 @@ class CrossingEngine:
         u_vehicle = u[rows, k] * (1.0 - frac) + u[rows, k + 1] * frac
         self.wind_u[i, :nt] = u_vehicle
         self.wind_u[i, nt:] = u_vehicle[-1]
-        added = None
         if self.bridge is not None:
-            added, static, per_u, per_w = self._bridge_wind_maps(wind_speed)
-            # w enters the modal forces only: combined before its FFT (6 instead of 39).
             forces = u @ per_u
-            forces += spectrum.samples(1, per_w)
+            forces += w_forces
             forces += static
             self.bridge_force[i, :nt] = forces
             self.bridge_force[i, nt:] = forces[-1]

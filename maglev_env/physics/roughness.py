@@ -37,6 +37,7 @@ each rail gets its own independent phases (same PSD), which also excites roll.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -438,17 +439,40 @@ def generate_profile_arrays(
     n_fft = fft.next_fast_len(n_points, real=True)
     k, amplitude, derivative = _synthesis_factors(params, n_fft)
     phases = rng.uniform(0.0, 2.0 * np.pi, size=(params.n_rails, k.size))
-    spectrum = np.zeros((2 * params.n_rails, n_fft // 2 + 1), dtype=np.complex128)
-    coeffs = spectrum[: params.n_rails, k]  # a copy (fancy index), written back below
+    # The wave numbers are consecutive (_bin_variances): the bins are a slice, written in place.
+    band = slice(int(k[0]), int(k[-1]) + 1) if k.size else slice(0, 0)
+    spectrum = _spectrum_buffer(2 * params.n_rails, n_fft // 2 + 1, band)
+    coeffs = spectrum[: params.n_rails, band]
     # c_k = a_k exp(-i phi_k) (module docstring); cos and sin are cheaper than a complex exp.
     np.cos(phases, out=coeffs.real)
     np.sin(phases, out=coeffs.imag)
     np.negative(coeffs.imag, out=coeffs.imag)
     coeffs *= amplitude
-    spectrum[: params.n_rails, k] = coeffs
-    spectrum[params.n_rails :, k] = coeffs * derivative
+    np.multiply(coeffs, derivative, out=spectrum[params.n_rails :, band])
     signals = fft.irfft(spectrum, n=n_fft, axis=-1)[:, :nx]
     return signals[: params.n_rails], signals[params.n_rails :]
+
+
+_BUFFERS_KEPT = 4
+_buffers = threading.local()
+
+
+def _spectrum_buffer(rows: int, n_bins: int, band: slice) -> NDArray[np.complex128]:
+    """A (rows, n_bins) complex buffer, zero outside ``band``, kept per thread for the next
+    profile of the same grid: only the band is written (every time), so the zeros stay, and
+    a fresh 0.5 MB array for each reset cost more in page faults (inside the FFT that reads it)
+    than its bins cost to fill."""
+    kept: dict[tuple[int, int, int, int], NDArray[np.complex128]] | None
+    kept = getattr(_buffers, "kept", None)
+    if kept is None:
+        kept = _buffers.kept = {}
+    key = (rows, n_bins, band.start, band.stop)
+    buffer = kept.get(key)
+    if buffer is None:
+        if len(kept) >= _BUFFERS_KEPT:
+            kept.pop(next(iter(kept)))
+        buffer = kept[key] = np.zeros((rows, n_bins), dtype=np.complex128)
+    return buffer
 
 
 def _synthesis_factors(

@@ -62,6 +62,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.fft import irfft, next_fast_len
 
 from ..arrays import FloatArray
+from . import _kernel
 
 VON_KARMAN = 0.4
 
@@ -520,6 +521,19 @@ class WindSpectrum:
             lines = lines @ weights.astype(np.float32)
         return self._transform(lines[:, None, :])[:, 0]
 
+    def samples_with(self, weights: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``samples(0)`` and ``samples(1, weights)`` from one batched FFT: (nt, N_nodes) and
+        (nt, k), views of one array."""
+        n = self.x.size
+        if self.lines is None:
+            both = np.zeros((self.nt, n + weights.shape[1]))
+        else:
+            lines = np.concatenate(
+                [self.lines[:, 0], self.lines[:, 1] @ weights.astype(np.float32)], axis=1
+            )
+            both = self._transform(lines[:, None, :])[:, 0]
+        return both[:, :n], both[:, n:]
+
     def field(self) -> WindField:
         """The samples of u and w at the nodes as a :class:`WindField`."""
         if self.lines is None:
@@ -579,10 +593,13 @@ def wind_spectrum(
     np.multiply(np.cos(ph), innovation, out=lines.real)
     np.multiply(np.sin(ph), innovation, out=lines.imag)
     # L applied to them: the first-order recursion along the span (module docstring).
-    carried = np.empty(lines.shape[1:], dtype=np.complex64)
-    for j in range(1, n_nodes):
-        np.multiply(rho[j - 1], lines[j - 1], out=carried)
-        lines[j] += carried
+    if _kernel.AVAILABLE:
+        _kernel.span_recursion(lines.view(np.float32), rho)
+    else:  # pragma: no cover - without numba
+        carried = np.empty(lines.shape[1:], dtype=np.complex64)
+        for j in range(1, n_nodes):
+            np.multiply(rho[j - 1], lines[j - 1], out=carried)
+            lines[j] += carried
     return WindSpectrum(
         **grid, mean_speed=float(mean_speed), lines=np.ascontiguousarray(lines.transpose(2, 1, 0))
     )

@@ -28,7 +28,9 @@ import yaml
 
 from maglev_env.control.schedule import ScheduleSpec
 from maglev_env.control.shield import ShieldSpec
-from maglev_env.fileio import atomic_write_text, check_output_folder, write_marker
+from maglev_env.fileio import atomic_write_text, write_marker
+
+from ._benchmark_specs import CONTROLLER_ENV_KEYS
 
 SCHEDULE_FILE = "schedule.yml"
 SCHEDULE_FORMAT = 1
@@ -36,8 +38,6 @@ SCHEDULED_KIND = "scheduled"  # the marker kind of a scheduled run folder
 EXPERTS_DIR = "experts"
 PLAN_KEYS = ("env_id", "config", "algo", "schedule", "experts", "total_timesteps", "scenarios")
 EXPERT_KEYS = ("name", "anchor_ms", "set")
-# What the experts must share: they see one observation and drive one actuator layout.
-SHARED_ENV_KEYS = ("control", "observation", "sensor_noise_std", "history", "control_dt")
 
 
 @dataclass(frozen=True)
@@ -151,10 +151,11 @@ def expert_args(plan: Plan, expert: Expert, base: Any, out: Path) -> Any:
 
 
 def _shared(cfgs: list[dict[str, Any]], names: list[str]) -> None:
-    """Experts must see one observation and run behind one shield (or none)."""
+    """Experts must share their sensing and actuation (the benchmark's controller options: one
+    observation, one actuator layout) and run behind one shield (or none)."""
     first = cfgs[0]
     for name, cfg in zip(names[1:], cfgs[1:], strict=True):
-        for key in SHARED_ENV_KEYS:
+        for key in CONTROLLER_ENV_KEYS:
             a, b = first["env_kwargs"].get(key), cfg["env_kwargs"].get(key)
             if a != b:
                 raise ValueError(
@@ -207,6 +208,8 @@ def train_scheduled(plan_path: str | Path, base: Any, jobs: int = 2) -> Path:
     The folder must be new or empty (a scheduled folder holds run folders, which
     ``--overwrite`` does not replace). Returns the folder.
     """
+    from .training import check_out
+
     plan = load_plan(plan_path)
     if not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
@@ -216,7 +219,7 @@ def train_scheduled(plan_path: str | Path, base: Any, jobs: int = 2) -> Path:
             "--overwrite does not apply to a scheduled run (its folder holds one run folder "
             "per expert): remove the folder yourself or choose another --out"
         )
-    check_output_folder(out, SCHEDULED_KIND, False, "--out")
+    check_out(out, False)  # train.py's checks of a new run folder: protected, writable
     args = check_plan(plan, base, out)
     out.mkdir(parents=True, exist_ok=True)
     write_marker(out, SCHEDULED_KIND, tool="train.py --schedule")
@@ -256,7 +259,7 @@ def train_scheduled(plan_path: str | Path, base: Any, jobs: int = 2) -> Path:
         },
         "wall_time_s": time.perf_counter() - start,
         "plan_file": str(plan.path),
-        "plan": copy.deepcopy(yaml.safe_load(plan.text)),
+        "plan": yaml.safe_load(plan.text),
     }
     atomic_write_text(out / SCHEDULE_FILE, yaml.safe_dump(record, sort_keys=False))
     return out

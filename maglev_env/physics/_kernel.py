@@ -46,6 +46,8 @@ from typing import Any
 
 import numpy as np
 
+from .coupled import NONZERO_GROUPS
+
 try:  # pragma: no cover - depends on the installation
     if os.environ.get("MAGLEV_ENV_NO_NUMBA"):
         raise ImportError("disabled by MAGLEV_ENV_NO_NUMBA")
@@ -411,6 +413,9 @@ PHYSICS = Layout(
         Field("mode_nrows", INTS, ("n",), I8),
         Field("row_modes", INTS, ("npr", "n"), I8),
         Field("row_nmodes", INTS, ("npr",), I8),
+        # E's non-zero entries, by rows of E and of E^T (coupled.nonzero_lists: count, columns).
+        Field("e_nz", INTS, ("npr", "nv1"), I8),
+        Field("et_nz", INTS, ("nv", "npr1"), I8),
         Field("coef", CONSTS, (8,)),  # Newmark a0 .. a7
         Field("dt", CONSTS),
         Field("x_start", CONSTS),  # vehicle-centre position at t = 0 (m)
@@ -459,6 +464,9 @@ PHYSICS = Layout(
         Field("u", ARG, ("b", "nd"), source="state.u"),
         Field("v", ARG, ("b", "nd"), source="state.v"),
         Field("a", ARG, ("b", "nd"), source="state.a"),
+        # Where the per-member matrices can be non-zero (CoupledSystem.member_nonzero; it grows
+        # when a member gets new values, hence read at each call).
+        Field("member_nz", ARG, ("n_nz", "nz_w", "nz_w1"), I8, source="system.member_nonzero"),
     ),
 )
 N_PHYSICS = PHYSICS.length  # pk[:N_PHYSICS] is the PHYSICS part of an extension's pk
@@ -581,6 +589,9 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
     )
     out_wind, out_gap = unpack(pk, "out_wind"), unpack(pk, "out_gap")
     out_gap_rate = unpack(pk, "out_gap_rate")
+    e_nz, et_nz, member_nz = unpack(pk, "e_nz"), unpack(pk, "et_nz"), unpack(pk, "member_nz")
+    md_nz, inv_nz = member_nz[NZ_MASS_DAMP], member_nz[NZ_A_VV_INV]
+    p_nz, pt_nz = member_nz[NZ_P], member_nz[NZ_PT]
     n_dof = u.shape[1]
     npr = kp.shape[0]
     nc = npr // 2
@@ -652,7 +663,11 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
             for c in range(4):
                 cc = yaw_coeff[iy, c] * (1.0 - wy) + yaw_coeff[iy + 1, c] * wy
                 fa[c] = half_rho * vr2 * cc * (1.0 if c == 1 else sign)
-            # Loads on the primary elements and F(t) (Eq. 10, B.1).
+            # Loads on the primary elements and F(t) (Eq. 10, B.1). The sums over E and the
+            # member matrices here and below skip their entries that are zero by construction
+            # (e_nz, member_nz): those terms add nothing (the same sums to the bit, but for
+            # the sign of an exact zero). Phi's zeros stay in: skipping them by index list
+            # measured slower in this scalar loop.
             for k in range(npr):
                 sv[k] = kp[k, b] * irr[k] + control[b, k]
                 if use_rate:
@@ -664,7 +679,8 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                 f[i] = acc
             for m in range(nv):
                 acc = 0.0
-                for k in range(npr):
+                for ix in range(et_nz[m, 0]):
+                    k = et_nz[m, 1 + ix]
                     acc += sv[k] * e_map[k, m]
                 for c in range(4):
                     acc += aero_map[m, c] * fa[c]
@@ -680,22 +696,26 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                 z[i] = a0 * u[b, i] + a2 * v[b, i] + a3 * a[b, i]
             for k in range(npr):
                 acc = 0.0
-                for m in range(nv):
+                for ix in range(e_nz[k, 0]):
+                    m = e_nz[k, 1 + ix]
                     acc += e_map[k, m] * y[n + m]
                 for i in range(n):
                     acc -= phi[k, i] * y[i]
                 gy[k] = cp[k, b] * acc
             for m in range(nv):
                 acc = f[n + m]
-                for mm in range(nv):
+                for ix in range(md_nz[m, 0]):
+                    mm = md_nz[m, 1 + ix]
                     acc += mass_v[m, mm, b] * z[n + mm] + damp_v[m, mm, b] * y[n + mm]
-                for k in range(npr):
+                for ix in range(et_nz[m, 0]):
+                    k = et_nz[m, 1 + ix]
                     acc += gy[k] * e_map[k, m]
                 rhs_v[m] = acc
             if n > 0:
                 for k in range(npr):
                     acc = 0.0
-                    for m in range(nv):
+                    for ix in range(p_nz[k, 0]):
+                        m = p_nz[k, 1 + ix]
                         acc += p[k, m, b] * rhs_v[m]
                     tmp[k] = acc - gy[k]
                 for i in range(n):
@@ -763,10 +783,12 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                     phix[k] = acc
             for m in range(nv):
                 acc = 0.0
-                for mm in range(nv):
+                for ix in range(inv_nz[m, 0]):
+                    mm = inv_nz[m, 1 + ix]
                     acc += a_vv_inv[m, mm, b] * rhs_v[mm]
                 if n > 0:
-                    for k in range(npr):
+                    for ix in range(pt_nz[m, 0]):
+                        k = pt_nz[m, 1 + ix]
                         acc += pt[m, k, b] * phix[k]
                 u_new[n + m] = acc
             for i in range(n_dof):
@@ -795,6 +817,11 @@ def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
             out_gap_rate[b, k] = rate[k] - rel_v
 
 
+# Rows of member_nz (coupled.NONZERO_GROUPS, checked at import): the index lists of the
+# per-member matrices the structure-of-arrays step sums over.
+NZ_MASS_DAMP, NZ_A_VV_INV, NZ_P, NZ_PT, NZ_WM = range(5)
+assert NONZERO_GROUPS == (("mass_v", "damp_v"), ("a_vv_inv",), ("p",), ("pt",), ("wm",))
+
 # Ranges of at least this many members take the structure-of-arrays step: each of its lane
 # loops carries a fixed cost (numba marks no array as free of aliases, so LLVM checks their
 # overlap at run time), which smaller blocks do not repay (measured: 0.3 x the scalar loop at 2
@@ -803,7 +830,7 @@ SOA_MIN_MEMBERS = 16
 
 # Members per block of the structure-of-arrays step: the block's scratch and member constants
 # (some 60 kB at 8 members) stay in the L1 / L2 caches over the substeps.
-SOA_BLOCK = 32
+SOA_BLOCK = 64
 
 
 @njit(cache=True)
@@ -926,6 +953,67 @@ def _acc_scaled(acc, x, coef, first):  # pragma: no cover - compiled
         r += 1
 
 
+@njit(cache=True, error_model="numpy")
+def _acc_dot2_rows(acc, x1, y1, x2, y2, nz):  # pragma: no cover - compiled
+    """:func:`_acc_dot2` over the rows ``nz[1 : 1 + nz[0]]`` only (a nonzero_lists row): the
+    others hold zeros of both x1 and x2, whose terms add nothing (the sum is the full one's to
+    the bit, but for the sign of an exact zero)."""
+    n_rows = nz[0]
+    q = 1
+    while q + 2 <= n_rows + 1:
+        r0, r1 = nz[q], nz[q + 1]
+        for lane in range(acc.shape[0]):
+            acc[lane] = (
+                acc[lane] + (x1[r0, lane] * y1[r0, lane] + x2[r0, lane] * y2[r0, lane])
+            ) + (x1[r1, lane] * y1[r1, lane] + x2[r1, lane] * y2[r1, lane])
+        q += 2
+    while q < n_rows + 1:
+        r0 = nz[q]
+        for lane in range(acc.shape[0]):
+            acc[lane] += x1[r0, lane] * y1[r0, lane] + x2[r0, lane] * y2[r0, lane]
+        q += 1
+
+
+@njit(cache=True, error_model="numpy")
+def _acc_scaled_rows(acc, x, coef, nz, first):  # pragma: no cover - compiled
+    """:func:`_acc_scaled` over the entries ``nz[1 : 1 + nz[0]]`` of ``coef`` only (a
+    nonzero_lists row; the others are zero): acc += sum x[first + r] * coef[r]."""
+    n_rows = nz[0]
+    q = 1
+    while q + 4 <= n_rows + 1:
+        r0, r1, r2, r3 = nz[q], nz[q + 1], nz[q + 2], nz[q + 3]
+        c0, c1, c2, c3 = coef[r0], coef[r1], coef[r2], coef[r3]
+        x0, x1, x2, x3 = x[first + r0], x[first + r1], x[first + r2], x[first + r3]
+        for lane in range(acc.shape[0]):
+            acc[lane] = (((acc[lane] + x0[lane] * c0) + x1[lane] * c1) + x2[lane] * c2) + x3[
+                lane
+            ] * c3
+        q += 4
+    while q < n_rows + 1:
+        r0 = nz[q]
+        c0 = coef[r0]
+        x0 = x[first + r0]
+        for lane in range(acc.shape[0]):
+            acc[lane] += x0[lane] * c0
+        q += 1
+
+
+@njit(cache=True)
+def _gather_entries(dst, src, b0, nl, nz, n_rows, n_cols):  # pragma: no cover - compiled
+    """:func:`_gather_lanes` of the entries (r, nz[r, 1 + q]) of an (n_rows, n_cols) matrix
+    per member only, on its flattened (n_rows * n_cols, ...) views (the others stay as they
+    are: the step does not read them)."""
+    for r in range(n_rows):
+        for q in range(nz[r, 0]):
+            e = r * n_cols + nz[r, 1 + q]
+            row = src[e, b0 : b0 + nl]
+            out = dst[e]
+            for lane in range(nl):
+                out[lane] = row[lane]
+            for lane in range(nl, out.shape[0]):
+                out[lane] = row[nl - 1]
+
+
 @njit(cache=True)
 def _gather_lanes(dst, src, b0, nl):  # pragma: no cover - compiled
     """dst[e, lane] = src[e, b0 + lane]: a block's columns of a (..., B) field, the lanes past
@@ -1015,6 +1103,7 @@ def _advance_soa(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
     out_gap_rate = unpack(pk, "out_gap_rate")
     mode_rows, mode_nrows = unpack(pk, "mode_rows"), unpack(pk, "mode_nrows")
     row_modes, row_nmodes = unpack(pk, "row_modes"), unpack(pk, "row_nmodes")
+    e_nz, et_nz, member_nz = unpack(pk, "e_nz"), unpack(pk, "et_nz"), unpack(pk, "member_nz")
     n_dof, n_b = u.shape[1], u.shape[0]
     npr = kp.shape[0]
     nc = npr // 2
@@ -1068,6 +1157,34 @@ def _advance_soa(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
     tn, uw, wt, work = np.zeros(W), np.zeros(W), np.zeros(W), np.zeros(W)
     e_map_t = np.ascontiguousarray(e_map.T)  # (nv, npr): E's column m as a row
     src, cell = np.zeros(W, dtype=np.int64), np.zeros(W, dtype=np.int64)
+    md_nz, inv_nz = member_nz[NZ_MASS_DAMP], member_nz[NZ_A_VV_INV]
+    p_nz, pt_nz, wm_nz = member_nz[NZ_P], member_nz[NZ_PT], member_nz[NZ_WM]
+    # The terms of Wm Psi and Phi^T (Wm Psi) that are not zero by construction: wm_psi_nz[k, j]
+    # the rows of Psi's column j (mode j's rows) where row k of Wm is not zero; s_nz[i, j] the
+    # rows of mode i where (Wm Psi)[:, j] is not (an empty list: the entry is zero).
+    wm_psi_nz = np.zeros((npr, n, npr + 1), dtype=np.int64)
+    s_nz = np.zeros((n, n, npr + 1), dtype=np.int64)
+    in_row = np.zeros(npr, dtype=np.bool_)
+    for k in range(npr):
+        in_row[:] = False
+        for q in range(wm_nz[k, 0]):
+            in_row[wm_nz[k, 1 + q]] = True
+        for j in range(n):
+            c = 0
+            for q in range(mode_nrows[j]):
+                if in_row[mode_rows[j, q]]:
+                    c += 1
+                    wm_psi_nz[k, j, c] = mode_rows[j, q]
+            wm_psi_nz[k, j, 0] = c
+    for i in range(n):
+        for j in range(n):
+            c = 0
+            for q in range(mode_nrows[i]):
+                k = mode_rows[i, q]
+                if wm_psi_nz[k, j, 0] > 0:
+                    c += 1
+                    s_nz[i, j, c] = k
+            s_nz[i, j, 0] = c
     xl, sp, w0, w1 = np.zeros(W), np.zeros(W), np.zeros(W), np.zeros(W)
     for b0 in range(b_lo, b_hi, W):
         # Lanes past the last member of a short block repeat it (results not written back).
@@ -1090,12 +1207,29 @@ def _advance_soa(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
         _gather_lanes(sl_b, static_load, b0, nl)
         _gather_lanes(lam_b, lam, b0, nl)
         _gather_lanes(damp_g_b, damp_g, b0, nl)
-        _gather_lanes(mass_v_b.reshape((nv * nv, W)), mass_v.reshape((nv * nv, n_b)), b0, nl)
-        _gather_lanes(damp_v_b.reshape((nv * nv, W)), damp_v.reshape((nv * nv, n_b)), b0, nl)
-        _gather_lanes(a_vv_inv_b.reshape((nv * nv, W)), a_vv_inv.reshape((nv * nv, n_b)), b0, nl)
-        _gather_lanes(p_b.reshape((npr * nv, W)), p.reshape((npr * nv, n_b)), b0, nl)
-        _gather_lanes(pt_b.reshape((nv * npr, W)), pt.reshape((nv * npr, n_b)), b0, nl)
-        _gather_lanes(wm_b.reshape((npr * npr, W)), wm.reshape((npr * npr, n_b)), b0, nl)
+        # The matrices' entries that the sums below read (member_nz) only.
+        for dst, full in ((mass_v_b, mass_v), (damp_v_b, damp_v)):
+            _gather_entries(
+                dst.reshape((nv * nv, W)), full.reshape((nv * nv, n_b)), b0, nl, md_nz, nv, nv
+            )
+        _gather_entries(
+            a_vv_inv_b.reshape((nv * nv, W)),
+            a_vv_inv.reshape((nv * nv, n_b)),
+            b0,
+            nl,
+            inv_nz,
+            nv,
+            nv,
+        )
+        _gather_entries(
+            p_b.reshape((npr * nv, W)), p.reshape((npr * nv, n_b)), b0, nl, p_nz, npr, nv
+        )
+        _gather_entries(
+            pt_b.reshape((nv * npr, W)), pt.reshape((nv * npr, n_b)), b0, nl, pt_nz, nv, npr
+        )
+        _gather_entries(
+            wm_b.reshape((npr * npr, W)), wm.reshape((npr * npr, n_b)), b0, nl, wm_nz, npr, npr
+        )
         for _ in range(n_sub):
             # Contact shapes Phi at t_n+1 from the per-magnet table (as _advance_range): the
             # grid cell and weights lane by lane, then the rows for all lanes at once (a zero
@@ -1185,7 +1319,7 @@ def _advance_soa(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                 fm = f[n + m]
                 for lane in range(W):
                     fm[lane] = 0.0
-                _acc_scaled(fm, sv, e_map_t[m], 0)
+                _acc_scaled_rows(fm, sv, e_map_t[m], et_nz[m], 0)
                 _acc_scaled(fm, fa, aero_map[m], 0)
             # Newmark step (CoupledSystem.step).
             if use_conv:
@@ -1204,20 +1338,20 @@ def _advance_soa(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
             for k in range(npr):
                 for lane in range(W):
                     work[lane] = 0.0
-                _acc_scaled(work, y, e_map[k], n)
+                _acc_scaled_rows(work, y, e_map[k], e_nz[k], n)
                 _acc_dot_rows(work, phi[k], y, row_modes[k], row_nmodes[k], -1.0)
                 for lane in range(W):
                     gy[k, lane] = cp_b[k, lane] * work[lane]
             for m in range(nv):
                 for lane in range(W):
                     rhs_v[m, lane] = f[n + m, lane]
-                _acc_dot2(rhs_v[m], mass_v_b[m], z[n:], damp_v_b[m], y[n:])
-                _acc_scaled(rhs_v[m], gy, e_map_t[m], 0)
+                _acc_dot2_rows(rhs_v[m], mass_v_b[m], z[n:], damp_v_b[m], y[n:], md_nz[m])
+                _acc_scaled_rows(rhs_v[m], gy, e_map_t[m], et_nz[m], 0)
             if n > 0:
                 for k in range(npr):
                     for lane in range(W):
                         work[lane] = 0.0
-                    _acc_dot(work, p_b[k], rhs_v, 1.0)
+                    _acc_dot_rows(work, p_b[k], rhs_v, p_nz[k, 1:], p_nz[k, 0], 1.0)
                     for lane in range(W):
                         tmp[k, lane] = work[lane] - gy[k, lane]
                 for i in range(n):
@@ -1229,7 +1363,8 @@ def _advance_soa(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                     for j in range(n):
                         for lane in range(W):
                             work[lane] = 0.0
-                        _acc_dot_rows(work, wm_b[k], psi_t[j], mode_rows[j], mode_nrows[j], 1.0)
+                        nz = wm_psi_nz[k, j]
+                        _acc_dot_rows(work, wm_b[k], psi_t[j], nz[1:], nz[0], 1.0)
                         for lane in range(W):
                             wphi_t[j, k, lane] = work[lane]
                 for i in range(n):
@@ -1237,7 +1372,8 @@ def _advance_soa(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                         sij = s_mat[i, j]
                         for lane in range(W):
                             sij[lane] = lam_b[i, lane] if i == j else 0.0
-                        _acc_dot_rows(sij, phi_t[i], wphi_t[j], mode_rows[i], mode_nrows[i], 1.0)
+                        nz = s_nz[i, j]
+                        _acc_dot_rows(sij, phi_t[i], wphi_t[j], nz[1:], nz[0], 1.0)
                 _solve_small_soa(s_mat, rhs_g, work)
                 for i in range(n):
                     for lane in range(W):
@@ -1251,9 +1387,9 @@ def _advance_soa(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
                 um = u_new[n + m]
                 for lane in range(W):
                     um[lane] = 0.0
-                _acc_dot(um, a_vv_inv_b[m], rhs_v, 1.0)
+                _acc_dot_rows(um, a_vv_inv_b[m], rhs_v, inv_nz[m, 1:], inv_nz[m, 0], 1.0)
                 if n > 0:
-                    _acc_dot(um, pt_b[m], phix, 1.0)
+                    _acc_dot_rows(um, pt_b[m], phix, pt_nz[m, 1:], pt_nz[m, 0], 1.0)
             for i in range(n_dof):
                 for lane in range(W):
                     a_new = (

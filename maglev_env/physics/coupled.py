@@ -96,6 +96,22 @@ MEMBER_FIELDS = (
     "wm",
 )
 
+# The per-member matrices of the Newmark step whose zero entries the structure-of-arrays step
+# skips (CoupledSystem.member_nonzero), in its order; mass and damping share one pattern
+# because the step sums their products in pairs.
+NONZERO_GROUPS = (("mass_v", "damp_v"), ("a_vv_inv",), ("p",), ("pt",), ("wm",))
+
+
+def nonzero_lists(mask: np.ndarray, width: int) -> np.ndarray:
+    """Row r of ``mask`` (rows, cols) as [count, columns where true ascending, zeros]:
+    (rows, width + 1) int64, width >= cols."""
+    out = np.zeros((mask.shape[0], width + 1), dtype=np.int64)
+    for r, row in enumerate(mask):
+        where = np.flatnonzero(row)
+        out[r, 0] = where.size
+        out[r, 1 : 1 + where.size] = where
+    return out
+
 
 class _MemberField:
     """A per-member array of CoupledSystem: a view into its ``member_buffer``, (B, ...).
@@ -245,6 +261,16 @@ class CoupledSystem:
             self._member_slices[name] = (start, start + size, (*shape[1:], shape[0]))
             start += size
         self.member_buffer = np.zeros(start)
+        # Where the matrices of NONZERO_GROUPS can be non-zero: the union over the members of
+        # every value set_member has written (so only ever growing), as index lists
+        # (nonzero_lists) per group, (len(NONZERO_GROUPS), width, width + 1). Most entries are
+        # zero by the model's structure (a diagonal mass matrix, vertical and lateral
+        # subsystems joined by few DOFs).
+        width = max(nv, npr)
+        self._nonzero_masks = [
+            np.zeros(shapes[group[0]][1:], dtype=bool) for group in NONZERO_GROUPS
+        ]
+        self.member_nonzero = np.zeros((len(NONZERO_GROUPS), width, width + 1), dtype=np.int64)
         added = None if added_damping_ratio is None else np.asarray(added_damping_ratio, float)
         if added is not None and added.ndim == 1:
             added = np.broadcast_to(added, (b, n))
@@ -303,6 +329,19 @@ class CoupledSystem:
         self.p[i] = p
         self.pt[i] = p.T
         self.wm[i] = np.diag(d) - p @ de.T
+        self._grow_nonzero(i)
+
+    def _grow_nonzero(self, i: int) -> None:
+        """Add member ``i``'s non-zero entries to :attr:`member_nonzero`."""
+        width = self.member_nonzero.shape[1]
+        for g, (group, mask) in enumerate(zip(NONZERO_GROUPS, self._nonzero_masks, strict=True)):
+            member = np.zeros_like(mask)
+            for name in group:
+                member |= getattr(self, name)[i] != 0.0
+            if (member & ~mask).any():
+                mask |= member
+                lists = nonzero_lists(mask, width)
+                self.member_nonzero[g, : mask.shape[0]] = lists
 
     # -- geometry -------------------------------------------------------------------------------
 

@@ -22,7 +22,7 @@ import numpy as np
 from ..arrays import FloatArray, IndexArray
 from .aero import VehicleAerodynamics, aerodynamic_damping_ratios, bridge_modal_wind_forces
 from .bridge import ModalBridge, paper_bridge
-from .coupled import CoupledState, CoupledSystem
+from .coupled import CoupledState, CoupledSystem, nonzero_lists
 from .params import check_speed_kmh
 from .roughness import RoughnessProfile, generate_profile_arrays
 from .vehicle import VehicleModel, utm01_model, utm01_modes
@@ -509,6 +509,8 @@ class CrossingEngine:
             "mode_nrows": moves.sum(axis=0),
             "row_modes": row_modes,
             "row_nmodes": moves.sum(axis=1),
+            "e_nz": nonzero_lists(sysm.E != 0.0, sysm.n_vehicle),
+            "et_nz": nonzero_lists(sysm.E.T != 0.0, sysm.n_primary),
             "use_conv": int(sysm.slope_table is not None),
             "rails": self.rails,
             "coef": [c.a0, c.a1, c.a2, c.a3, c.a4, c.a5, c.a6, c.a7],

@@ -198,17 +198,17 @@ def test_parallel_kernel_equals_serial_kernel_to_the_bit() -> None:
 def test_structure_of_arrays_step_equals_scalar_step_to_the_bit(
     on_bridge: bool, kwargs: dict
 ) -> None:
-    # 37 members: more than one block of _kernel.SOA_BLOCK lanes, the last one short (its
-    # lanes past the last member repeat it); members at other speeds, winds and payloads, so
-    # that each lane has its own contact cells, wind cells and constants.
-    b = 37
+    # More than one block of _kernel.SOA_BLOCK lanes, the last one short (its lanes past the
+    # last member repeat it); members at other speeds, winds and payloads, so that each lane
+    # has its own contact cells, wind cells and constants.
+    b = _kernel.SOA_BLOCK + 5
     assert b > _kernel.SOA_BLOCK and b % _kernel.SOA_BLOCK
     engines = [
         CrossingEngine(SimulationConfig(**kwargs), on_bridge, batch_size=b) for _ in range(2)
     ]
     for engine in engines:
         for i in range(b):
-            v, u, load = 60.0 + 2.0 * i, 0.7 * i, (i % 5) / 4
+            v, u, load = 60.0 + 2.0 * (i % 37), 0.7 * (i % 37), (i % 5) / 4
             engine.reset_member(i, v, u, load, np.random.default_rng(100 + i))
     rng = np.random.default_rng(2)
     for _ in range(400):  # 4 s: the fast members reach the deck
@@ -263,7 +263,8 @@ LAYOUTS = (_kernel.PHYSICS, _kernel.RECORDED, _kernel.TASK)
 # Distinct sizes, so that a field read in another's shape cannot pass.
 DIMS = {"b": 2, "n": 3, "nv": 4, "nd": 7, "nc": 5, "npr": 6, "n_grid": 8, "ny": 9, "n_rails": 2}
 DIMS |= {"nx": 10, "nt": 11, "n_rec": 12, "n_obs": 13, "ns_wk": 3, "ns_wd": 4, "n_gap": 5}
-DIMS |= {"n_hist": 2, "na": 3, "n_flat": 26}
+DIMS |= {"n_hist": 2, "na": 3, "n_flat": 26, "nv1": 14, "npr1": 15, "n_nz": 3, "nz_w": 16}
+DIMS |= {"nz_w1": 17}
 
 
 def _distinct_owner(layout: _kernel.Layout) -> tuple[SimpleNamespace, dict[str, np.ndarray]]:

@@ -79,13 +79,16 @@ PARALLEL_MIN_BATCH = 64
 
 def chunks_for(batch: int) -> int:
     """How many chunks a batch is stepped in: 1 (serial) below PARALLEL_MIN_BATCH members or
-    with one thread, else four per thread (for balance), at most one per member."""
+    with one thread, else one per thread. numba hands each thread an equal share of the
+    chunks (no balancing), and larger chunks run wider blocks of the structure-of-arrays step:
+    at 256 members on two threads, 2 / 4 / 8 chunks took 2.21 / 2.41 / 2.65 us per member and
+    control step, at 64 members 2.66 / 3.74 / 5.19 (one thread: 4.2 and 4.0)."""
     if batch < PARALLEL_MIN_BATCH:  # first: get_num_threads costs some 0.6 us a call
         return 1
     threads = get_num_threads()
     if threads < 2:
         return 1
-    return min(batch, 4 * threads)
+    return min(batch, threads)
 
 
 # -- the layout of the kernels' arguments ---------------------------------------------------------

@@ -58,6 +58,7 @@ Range = float | tuple[float, float]
 
 CONTROL_MODES = ("heave", "heave+guidance")
 REWARD_NAMES = ("reward_comfort", "reward_gap", "reward_effort", "reward_termination")
+_COMFORT, _GAP, _EFFORT, _TERMINATION = REWARD_NAMES  # the kernel's columns of ``terms``
 # Reward weights of the first environment version (registered as MaglevBridge-v0 and
 # MaglevGround-v0); the TaskConfig defaults are those of the current version.
 V0_REWARD = {"w_gap": 0.5, "w_effort": 0.05}
@@ -746,7 +747,8 @@ class SuspensionTask:
             *out.values(),
         )
         self.prev_action = out["action_out"]
-        terms = dict(zip(REWARD_NAMES, out["terms"].T, strict=True))
+        t = out["terms"]  # column slices: half the time of iterating over t.T
+        terms = {_COMFORT: t[:, 0], _GAP: t[:, 1], _EFFORT: t[:, 2], _TERMINATION: t[:, 3]}
         return out["obs"], terms, out["terminated"], out["truncated"]
 
     def _weighted(self, mean_acc: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -30,6 +30,11 @@ def task_config(kwargs: dict[str, Any], on_bridge: bool) -> TaskConfig:
     return TaskConfig(on_bridge=on_bridge, **kwargs)
 
 
+# The ``active`` mask of a single environment's task step (read only, made once).
+_ONE_ACTIVE = np.ones(1, dtype=bool)
+_ONE_ACTIVE.setflags(write=False)
+
+
 def check_action(action: Any, shape: tuple[int, ...]) -> FloatArray:
     """``action`` as float64 of ``shape``; ValueError for a wrong shape, dtype or a NaN or
     infinite entry (finite entries outside [-1, 1] are clipped later, by the task)."""
@@ -269,11 +274,13 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._renderer is not None:
             self._renderer.clear()
         e = self.task.engine
-        info = {
+        # The episode's scenario, as the info of every step reports it.
+        self._scenario = {
             "speed_kmh": float(e.speed_kmh[0]),
             "wind_speed": float(e.wind_speed[0]),
             "load": float(e.load[0]),
         }
+        info = dict(self._scenario)
         obs = obs.astype(np.float32)
         self.pipeline.reset()
         if self.pipeline.reads_obs:
@@ -292,9 +299,7 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
         reward = sum(info.values())
         info["gap_deviation_max"] = float(gap_max[0])
         info["band_exit"] = bool(self.task.last_band_exit[0])
-        info["speed_kmh"] = float(e.speed_kmh[0])
-        info["wind_speed"] = float(e.wind_speed[0])
-        info["load"] = float(e.load[0])
+        info.update(self._scenario)
         info["x_vehicle"] = float(e.x_start + e.speed[0] * e.t[0])
         share = self.pipeline.guard_share
         if share is not None:
@@ -311,7 +316,7 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     def _step_task(
         self, a: FloatArray
     ) -> tuple[FloatArray, dict, BoolArray, BoolArray, FloatArray]:
-        obs, terms, terminated, truncated = self.task.step(a, [self.np_random], np.ones(1, bool))
+        obs, terms, terminated, truncated = self.task.step(a, [self.np_random], _ONE_ACTIVE)
         return obs, terms, terminated, truncated, self.task.last_gap_max
 
     @property

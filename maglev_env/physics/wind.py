@@ -528,10 +528,11 @@ class WindSpectrum:
         if self.lines is None:
             both = np.zeros((self.nt, n + weights.shape[1]))
         else:
-            lines = np.concatenate(
-                [self.lines[:, 0], self.lines[:, 1] @ weights.astype(np.float32)], axis=1
-            )
-            both = self._transform(lines[:, None, :])[:, 0]
+            # u's lines and w's combinations written straight into the FFT's input.
+            coeff = np.zeros((self.lines.shape[0] + 1, 1, n + weights.shape[1]), np.complex64)
+            coeff[1:, 0, :n] = self.lines[:, 0]
+            np.matmul(self.lines[:, 1], weights.astype(np.float32), out=coeff[1:, 0, n:])
+            both = self._transform_coefficients(coeff)[:, 0]
         return both[:, :n], both[:, n:]
 
     def field(self) -> WindField:
@@ -547,11 +548,16 @@ class WindSpectrum:
     def _transform(self, lines: NDArray[np.complex64]) -> FloatArray:
         """irfft of (N, c, k) lines (bin 0, the mean, is 0): (nt, c, k) float64 samples."""
         n_lines, n_comp, k = lines.shape
+        coeff = np.zeros((n_lines + 1, n_comp, k), dtype=np.complex64)
+        coeff[1:] = lines
+        return self._transform_coefficients(coeff)
+
+    def _transform_coefficients(self, coeff: NDArray[np.complex64]) -> FloatArray:
+        """irfft of (N + 1, c, k) Fourier coefficients, bin 0 included: (nt, c, k) samples."""
+        _, n_comp, k = coeff.shape
         out = np.empty((self.nt, n_comp, k))
         # Time on the first axis, so that the output is (nt, node) in WindField's layout; in
         # batches of nodes that bound the FFT's memory for long records.
-        coeff = np.zeros((n_lines + 1, n_comp, k), dtype=np.complex64)
-        coeff[1:] = lines
         batch = max(1, _FFT_BATCH_ELEMENTS // (n_comp * self.fft_len))
         for j0 in range(0, k, batch):
             j1 = min(j0 + batch, k)

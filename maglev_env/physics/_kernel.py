@@ -1518,8 +1518,9 @@ def sos_step(sos, state, x, out):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def _task_post(pk):  # pragma: no cover - compiled
-    """Everything SuspensionTask.step does after the physics, for a batch (TASK arguments).
+def _task_post(pk, b_lo, b_hi):  # pragma: no cover - compiled
+    """Everything SuspensionTask.step does after the physics, for members ``b_lo .. b_hi - 1``
+    of a batch (TASK arguments).
 
     The same arithmetic as the numpy path of SuspensionTask.step / _frames (without sensor
     noise): mean cabin accelerations over the control step, the Wk / Wd online filters, the
@@ -1549,7 +1550,7 @@ def _task_post(pk):  # pragma: no cover - compiled
     heave, sway = axes[0], axes[1]
     w_comfort, w_gap, w_effort, ref2, term_cost, w_lat = weights
     x_start, x_end, length, on_bridge = geometry
-    n_b, n_hist, n_obs = history.shape
+    n_hist, n_obs = history.shape[1], history.shape[2]
     nv = v_start.shape[1]
     npr = gap.shape[1]
     n_gap = inv_limits.shape[0]
@@ -1557,7 +1558,7 @@ def _task_post(pk):  # pragma: no cover - compiled
     n_src = 2 * npr + 4 * nv + 2 * n + 3 + na
     src = np.empty(n_src)
     acc = np.empty(nv)
-    for b in range(n_b):
+    for b in range(b_lo, b_hi):
         for k in range(nv):
             acc[k] = (v[b, n + k] - v_start[b, k]) / control_dt
         control_steps[b] += 1
@@ -1630,6 +1631,18 @@ def _task_post(pk):  # pragma: no cover - compiled
                 obs[b, h * n_obs + j] = history[b, h, j]
 
 
+@njit(cache=True, parallel=True)
+def _task_parallel(n_chunks, n_sub, pk):  # pragma: no cover - compiled
+    """The substeps and :func:`_task_post` of all members in ``n_chunks`` chunks on numba's
+    threads (members are independent: the same result to the bit as the serial call)."""
+    physics = pk[:N_PHYSICS]
+    n_b = unpack(pk, "u").shape[0]
+    for c in prange(n_chunks):
+        lo, hi = c * n_b // n_chunks, (c + 1) * n_b // n_chunks
+        _advance(lo, hi, n_sub, physics)
+        _task_post(pk, lo, hi)
+
+
 @njit(cache=True)
 def task_step_packed(n_sub, n_chunks, action_in, *pk):  # pragma: no cover - compiled
     """A whole SuspensionTask.step in one call (TASK arguments): clip the actions
@@ -1655,10 +1668,10 @@ def task_step_packed(n_sub, n_chunks, action_in, *pk):  # pragma: no cover - com
         for j in range(nv):
             v_start[i, j] = v[i, n + j]
     if n_chunks > 1:  # members in chunks on numba's threads (see PARALLEL_MIN_BATCH)
-        _advance_parallel(n_chunks, n_sub, physics)
+        _task_parallel(n_chunks, n_sub, pk)
     else:
         _advance(0, b, n_sub, physics)
-    _task_post(pk)
+        _task_post(pk, 0, b)
 
 
 # -- the wind field's synthesis -------------------------------------------------------------------

@@ -493,6 +493,13 @@ def _version(package: str) -> str | None:
         return None
 
 
+def _numba_threads() -> int | None:
+    """Threads of the compiled step (NUMBA_NUM_THREADS), None without numba."""
+    from ..physics import _kernel
+
+    return _kernel.get_num_threads() if _kernel.AVAILABLE else None
+
+
 def _machine() -> dict[str, Any]:
     affinity = getattr(os, "sched_getaffinity", None)
     load = os.getloadavg() if hasattr(os, "getloadavg") else None
@@ -503,6 +510,7 @@ def _machine() -> dict[str, Any]:
         "python": platform.python_version(),
         "numpy": np.__version__,
         "numba": _version("numba"),
+        "numba_threads": _numba_threads(),
         "gymnasium": gym.__version__,
         "platform": platform.platform(),
     }
@@ -599,7 +607,7 @@ def format_table(data: dict[str, Any]) -> str:
     lines = [
         f"maglev_env bench{' (quick)' if data['quick'] else ''}: {ENV_ID}, default scenario",
         f"  machine: {m['cpus_usable']} usable CPUs of {m['cpu_count']}, load {m['load_average']}, "
-        f"Python {m['python']}, numpy {m['numpy']}",
+        f"Python {m['python']}, numpy {m['numpy']}, numba threads {m.get('numba_threads')}",
         row("single env (gymnasium.make)", f"{data['single_steps_per_s']:,.0f} steps/s"),
         row("Pendulum-v1", f"{data['pendulum_steps_per_s']:,.0f} steps/s"),
         row("single env / Pendulum-v1", f"{data['single_vs_pendulum']:.4f}"),

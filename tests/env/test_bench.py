@@ -97,6 +97,8 @@ def test_quick_json_keys_and_figures(quick_run: tuple[int, str]) -> None:
     machine = data["machine"]
     assert machine["cpu_count"] >= 1
     assert {"python", "numpy"} <= set(machine)
+    threads = machine["numba_threads"]
+    assert threads is None or (isinstance(threads, int) and threads >= 1)
 
 
 def test_table_shows_every_figure(quick_run: tuple[int, str]) -> None:

@@ -291,25 +291,28 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
         if self._needs_reset:
             raise RuntimeError("call reset() before step() (and after an episode ends)")
         a = check_action(action, self._action_shape)
-        if self.pipeline.reads_obs:
+        reads_obs = self.pipeline.reads_obs
+        if reads_obs:
             a = self.pipeline(self._last_obs, a)
         obs, terms, terminated, truncated, gap_max = self._step_task(a[None, :])
         e = self.task.engine
-        info = {k: float(terms[k][0]) for k in REWARD_TERMS}
+        # One member: .item() reads each value as a Python float or bool (half the time of
+        # float(x[0]), which goes through a numpy scalar).
+        info = {k: terms[k].item() for k in REWARD_TERMS}
         reward = sum(info.values())
-        info["gap_deviation_max"] = float(gap_max[0])
-        info["band_exit"] = bool(self.task.last_band_exit[0])
+        info["gap_deviation_max"] = gap_max.item()
+        info["band_exit"] = self.task.last_band_exit.item()
         info.update(self._scenario)
-        info["x_vehicle"] = float(e.x_start + e.speed[0] * e.t[0])
+        info["x_vehicle"] = e.x_start + e.speed.item() * e.t.item()
         share = self.pipeline.guard_share
         if share is not None:
-            info["shield_share"] = float(share[0])
-        done_term, done_trunc = bool(terminated[0]), bool(truncated[0])
+            info["shield_share"] = share.item()
+        done_term, done_trunc = terminated.item(), truncated.item()
         self._needs_reset = done_term or done_trunc
         if self._renderer is not None:
             self._renderer.record(self.task)
         out = obs[0].astype(np.float32)
-        if self.pipeline.reads_obs:
+        if reads_obs:
             self._last_obs = out.copy()
         return out, reward, done_term, done_trunc, info
 

@@ -449,3 +449,44 @@ def test_engine_and_task_pack_the_arrays_they_step() -> None:
     assert _kernel.unpack(pk, "u") is engine.state.u
     assert _kernel.unpack(pk, "history") is task.history
     np.testing.assert_array_equal(_kernel.unpack(pk, "plan"), task._plan)
+
+
+@needs_numba
+@pytest.mark.parametrize("on_bridge", [True, False])
+def test_a_member_with_new_nonzero_entries_is_stepped_in_full(on_bridge: bool) -> None:
+    # The compiled step sums over the entries of the member matrices that can be non-zero
+    # (CoupledSystem.member_nonzero). A member given a vehicle that couples two DOFs the model
+    # keeps apart (here sway and heave damping) must grow those lists, and the compiled step
+    # (structure of arrays: 20 members) must still equal the numpy path.
+    import dataclasses
+
+    from maglev_env.physics.vehicle import HEAVE, SWAY
+
+    b = 20
+    assert b >= _kernel.SOA_MIN_MEMBERS
+    engines = [CrossingEngine(SimulationConfig(), on_bridge, batch_size=b) for _ in range(2)]
+    for engine in engines:
+        for i in range(b):
+            engine.reset_member(i, 80.0 + 2.0 * i, 0.5 * i, (i % 3) / 2, np.random.default_rng(i))
+    base = engines[0].vehicle_model(0.0)
+    assert base.damping[SWAY, HEAVE] == 0.0  # apart by construction
+    damping = base.damping.copy()
+    damping[SWAY, HEAVE] = damping[HEAVE, SWAY] = 0.3 * damping[HEAVE, HEAVE]
+    coupled = dataclasses.replace(base, damping=damping)
+    before = engines[1].system.member_nonzero.copy()
+    for engine in engines:
+        engine.system.set_member(7, coupled, None)
+    grown = engines[1].system.member_nonzero
+    assert grown[_kernel.NZ_MASS_DAMP, SWAY, 0] > before[_kernel.NZ_MASS_DAMP, SWAY, 0]
+    assert grown[_kernel.NZ_A_VV_INV, SWAY, 0] > before[_kernel.NZ_A_VV_INV, SWAY, 0]
+    ref, fast = engines
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        control = rng.uniform(-5e3, 5e3, (b, 12))
+        ref.step_many(control, 5, use_kernel=False)
+        fast.step_many(control, 5, use_kernel=True)
+    scale = np.abs(ref.state.u).max()
+    np.testing.assert_allclose(fast.state.u, ref.state.u, rtol=0, atol=1e-10 * scale)
+    # The coupling moves member 7's cabin sideways under heave-only excitation (calm members
+    # and the coupled one differ), so the test sees the new entries act.
+    assert not np.allclose(ref.state.u[7], ref.state.u[6])

@@ -831,8 +831,10 @@ assert NONZERO_GROUPS == (("mass_v", "damp_v"), ("a_vv_inv",), ("p",), ("pt",), 
 # members, 0.7 x at 8, even at 16, 1.5 x at 256).
 SOA_MIN_MEMBERS = 16
 
-# Members per block of the structure-of-arrays step: the block's scratch and member constants
-# (some 60 kB at 8 members) stay in the L1 / L2 caches over the substeps.
+# Members per block of the structure-of-arrays step: wide enough for the lane loops to repay
+# their fixed cost, small enough for the block's scratch and member constants to stay in the
+# L2 cache over the substeps (256 members, us per member and substep in one process: 0.96 at
+# 32, 0.81 at 64, 0.89 at 128, 1.06 at 256).
 SOA_BLOCK = 64
 
 

@@ -446,7 +446,7 @@ def _check_stages(
         return []
     if not isinstance(value, list) or not value:
         raise ValueError(f"{source}: stages must be a non-empty list, got {value!r}")
-    stages = []
+    stages: list[dict[str, Any]] = []
     for i, stage in enumerate(value):
         name = f"stages[{i}]"
         stage = _mapping(stage, name, source)

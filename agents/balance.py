@@ -62,7 +62,7 @@ class VecWindBalance(VecEnvWrapper):
         self._bins = np.zeros(self.num_envs, dtype=np.int64)
 
     def _wind_bins(self) -> np.ndarray:
-        wind = np.asarray(self.venv.unwrapped.task.engine.wind_speed, dtype=float)  # type: ignore[attr-defined]
+        wind = np.asarray(self.venv.unwrapped.task.engine.wind_speed, dtype=np.float64)  # type: ignore[attr-defined]
         return np.floor(wind / self.bin_ms).astype(np.int64)
 
     def reset(self) -> Any:

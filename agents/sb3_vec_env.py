@@ -11,7 +11,7 @@ Wrap it in ``VecMonitor`` for episode statistics and ``VecNormalize`` for normal
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -132,7 +132,7 @@ class MaglevSB3VecEnv(VecEnv):
         self._steps += 1
         if self.max_episode_steps is not None:
             truncated = truncated | ((self._steps >= self.max_episode_steps) & ~terminated)
-        rewards = sum(terms[k] for k in REWARD_TERMS)
+        rewards = cast(np.ndarray, sum(terms[k] for k in REWARD_TERMS))  # (B,) per member
         dones = terminated | truncated
         gap = self.task.last_gap_max
         infos: list[dict[str, Any]] = []

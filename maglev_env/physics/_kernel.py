@@ -851,41 +851,10 @@ def _soa_applies(n, npr, n_sub):  # pragma: no cover - compiled
 
 
 @njit(cache=True, error_model="numpy")
-def _acc_dot(acc, x, y, sign):  # pragma: no cover - compiled
-    """acc += sign * sum_r x[r] * y[r] (row by row, in order); sign is +1.0 or -1.0."""
-    n_rows = x.shape[0]
-    r = 0
-    if sign > 0.0:
-        while r + 4 <= n_rows:
-            for lane in range(acc.shape[0]):
-                acc[lane] = (
-                    ((acc[lane] + x[r, lane] * y[r, lane]) + x[r + 1, lane] * y[r + 1, lane])
-                    + x[r + 2, lane] * y[r + 2, lane]
-                ) + x[r + 3, lane] * y[r + 3, lane]
-            r += 4
-        while r < n_rows:
-            for lane in range(acc.shape[0]):
-                acc[lane] += x[r, lane] * y[r, lane]
-            r += 1
-    else:
-        while r + 4 <= n_rows:
-            for lane in range(acc.shape[0]):
-                acc[lane] = (
-                    ((acc[lane] - x[r, lane] * y[r, lane]) - x[r + 1, lane] * y[r + 1, lane])
-                    - x[r + 2, lane] * y[r + 2, lane]
-                ) - x[r + 3, lane] * y[r + 3, lane]
-            r += 4
-        while r < n_rows:
-            for lane in range(acc.shape[0]):
-                acc[lane] -= x[r, lane] * y[r, lane]
-            r += 1
-
-
-@njit(cache=True, error_model="numpy")
 def _acc_dot_rows(acc, x, y, rows, n_rows, sign):  # pragma: no cover - compiled
-    """:func:`_acc_dot` over the rows ``rows[:n_rows]`` only (ascending): the others hold
-    structural zeros of Phi, whose terms add nothing (the sum is the full one's to the bit,
-    but for the sign of an exact zero)."""
+    """acc += sign * sum_r x[r] * y[r] over the rows ``rows[:n_rows]`` only (ascending, row by
+    row in order; sign is +1.0 or -1.0): the others hold structural zeros, whose terms add
+    nothing (the sum is the full one's to the bit, but for the sign of an exact zero)."""
     q = 0
     if sign > 0.0:
         while q + 4 <= n_rows:
@@ -918,23 +887,6 @@ def _acc_dot_rows(acc, x, y, rows, n_rows, sign):  # pragma: no cover - compiled
 
 
 @njit(cache=True, error_model="numpy")
-def _acc_dot2(acc, x1, y1, x2, y2):  # pragma: no cover - compiled
-    """acc += sum_r (x1[r] y1[r] + x2[r] y2[r]) (row by row, in order)."""
-    n_rows = x1.shape[0]
-    r = 0
-    while r + 2 <= n_rows:
-        for lane in range(acc.shape[0]):
-            acc[lane] = (acc[lane] + (x1[r, lane] * y1[r, lane] + x2[r, lane] * y2[r, lane])) + (
-                x1[r + 1, lane] * y1[r + 1, lane] + x2[r + 1, lane] * y2[r + 1, lane]
-            )
-        r += 2
-    while r < n_rows:
-        for lane in range(acc.shape[0]):
-            acc[lane] += x1[r, lane] * y1[r, lane] + x2[r, lane] * y2[r, lane]
-        r += 1
-
-
-@njit(cache=True, error_model="numpy")
 def _acc_scaled(acc, x, coef, first):  # pragma: no cover - compiled
     """acc += sum_r x[r] * coef[r] over rows ``first ..`` of x (coef: one number per row)."""
     n_rows = x.shape[0]
@@ -960,9 +912,9 @@ def _acc_scaled(acc, x, coef, first):  # pragma: no cover - compiled
 
 @njit(cache=True, error_model="numpy")
 def _acc_dot2_rows(acc, x1, y1, x2, y2, nz):  # pragma: no cover - compiled
-    """:func:`_acc_dot2` over the rows ``nz[1 : 1 + nz[0]]`` only (a nonzero_lists row): the
-    others hold zeros of both x1 and x2, whose terms add nothing (the sum is the full one's to
-    the bit, but for the sign of an exact zero)."""
+    """acc += sum_r (x1[r] y1[r] + x2[r] y2[r]) over the rows ``nz[1 : 1 + nz[0]]`` only (a
+    nonzero_lists row, in order): the others hold zeros of both x1 and x2, whose terms add
+    nothing (the sum is the full one's to the bit, but for the sign of an exact zero)."""
     n_rows = nz[0]
     q = 1
     while q + 2 <= n_rows + 1:
@@ -1011,12 +963,7 @@ def _gather_entries(dst, src, b0, nl, nz, n_rows, n_cols):  # pragma: no cover -
     for r in range(n_rows):
         for q in range(nz[r, 0]):
             e = r * n_cols + nz[r, 1 + q]
-            row = src[e, b0 : b0 + nl]
-            out = dst[e]
-            for lane in range(nl):
-                out[lane] = row[lane]
-            for lane in range(nl, out.shape[0]):
-                out[lane] = row[nl - 1]
+            _copy_lanes(dst[e], src[e, b0 : b0 + nl], nl)
 
 
 @njit(cache=True)
@@ -1024,12 +971,17 @@ def _gather_lanes(dst, src, b0, nl):  # pragma: no cover - compiled
     """dst[e, lane] = src[e, b0 + lane]: a block's columns of a (..., B) field, the lanes past
     ``nl`` repeating the last (a short block)."""
     for e in range(src.shape[0]):
-        row = src[e, b0 : b0 + nl]  # contiguous, indexed from 0: a plain copy loop
-        out = dst[e]
-        for lane in range(nl):
-            out[lane] = row[lane]
-        for lane in range(nl, out.shape[0]):
-            out[lane] = row[nl - 1]
+        _copy_lanes(dst[e], src[e, b0 : b0 + nl], nl)
+
+
+@njit(cache=True)
+def _copy_lanes(out, row, nl):  # pragma: no cover - compiled
+    """out[:nl] = row (a block's contiguous slice of one row, indexed from 0: a plain copy
+    loop), the lanes past ``nl`` repeating the last (a short block)."""
+    for lane in range(nl):
+        out[lane] = row[lane]
+    for lane in range(nl, out.shape[0]):
+        out[lane] = row[nl - 1]
 
 
 @njit(cache=True, error_model="numpy")

@@ -225,7 +225,7 @@ class CrossingEngine:
         speed = speed_kmh / 3.6
 
         values, slopes = generate_profile_arrays(
-            cfg.roughness, self.rough_start, self.rough_end, rough_rng, kept_buffer=True
+            cfg.roughness, self.rough_start, self.rough_end, rough_rng
         )
         if self.rough_values is None or self.rough_values.shape[1:] != values.shape:
             shape = (self.batch, *values.shape)
@@ -235,8 +235,7 @@ class CrossingEngine:
         self.rough_values[i] = values
         self.rough_slopes[i] = slopes
         self.rough_x0, self.rough_dx = self.rough_start, cfg.roughness.dx_m
-        # The member's rows, not the kept buffer that the next reset overwrites.
-        self._last_profile = (self.rough_values[i], self.rough_slopes[i])
+        self._last_profile = (values, slopes)
 
         spectrum = wind_spectrum(
             cfg.wind, wind_speed, self.wind_nodes, duration + self.dt, wind_rng

@@ -423,19 +423,11 @@ def generate_profile(
 
 
 def generate_profile_arrays(
-    params: RoughnessParams,
-    x_start: float,
-    x_end: float,
-    rng: np.random.Generator,
-    kept_buffer: bool = False,
+    params: RoughnessParams, x_start: float, x_end: float, rng: np.random.Generator
 ) -> tuple[FloatArray, FloatArray]:
     """The elevations and slopes of :func:`generate_profile`, (n_rails, nx) each, as arrays
     (views of one buffer, writable): what a caller that copies them into tables of its own
-    needs, without the read-only copies of :class:`RoughnessProfile`.
-
-    With ``kept_buffer`` the buffer is kept per thread and grid and overwritten by the next
-    call of the same grid: for a caller that copies the arrays at once, which then needs no
-    fresh 0.5-1 MB output per call."""
+    needs, without the read-only copies of :class:`RoughnessProfile`."""
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
     if not (np.isfinite(x_start) and np.isfinite(x_end) and x_end > x_start):
@@ -459,9 +451,7 @@ def generate_profile_arrays(
     np.negative(coeffs.imag, out=coeffs.imag)
     coeffs *= amplitude
     np.multiply(coeffs, derivative, out=spectrum[params.n_rails :, band])
-    # numpy's irfft (pocketfft, as scipy's, the same bits) writes into a given output.
-    out = _signal_buffer(spectrum.shape[0], n_fft) if kept_buffer else None
-    signals = np.fft.irfft(spectrum, n=n_fft, axis=-1, out=out)[:, :nx]
+    signals = fft.irfft(spectrum, n=n_fft, axis=-1)[:, :nx]
     return signals[: params.n_rails], signals[params.n_rails :]
 
 
@@ -484,19 +474,6 @@ def _spectrum_buffer(rows: int, n_bins: int, band: slice) -> NDArray[np.complex1
         if len(kept) >= _BUFFERS_KEPT:
             kept.pop(next(iter(kept)))
         buffer = kept[key] = np.zeros((rows, n_bins), dtype=np.complex128)
-    return buffer
-
-
-def _signal_buffer(rows: int, n_fft: int) -> FloatArray:
-    """A (rows, n_fft) float buffer kept per thread for the FFT's output (overwritten)."""
-    kept: dict[tuple[int, int], FloatArray] | None = getattr(_buffers, "signals", None)
-    if kept is None:
-        kept = _buffers.signals = {}
-    buffer = kept.get((rows, n_fft))
-    if buffer is None:
-        if len(kept) >= _BUFFERS_KEPT:
-            kept.pop(next(iter(kept)))
-        buffer = kept[rows, n_fft] = np.empty((rows, n_fft))
     return buffer
 
 

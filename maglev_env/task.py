@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -364,6 +365,19 @@ def estimate_groups(config: TaskConfig) -> list[tuple[str, int, float, float, fl
     return out
 
 
+_KERNEL: list[Any] = []  # maglev_env.physics._kernel once imported (numba loads on first use)
+
+
+def _compiled_kernel() -> Any:
+    """The compiled kernels' module: an import statement in each step of some 20 us would
+    cost some 4 %."""
+    if not _KERNEL:
+        from .physics import _kernel
+
+        _KERNEL.append(_kernel)
+    return _KERNEL[0]
+
+
 class SuspensionTask:
     """The control task on ``batch_size`` independent crossings.
 
@@ -407,6 +421,10 @@ class SuspensionTask:
         # The compiled post-physics step (rewards, observation) where the engine has numba;
         # False keeps the numpy path, its reference.
         self.use_kernel = True
+        # True: the compiled step writes the arrays that step returns (observations, reward
+        # terms, flags) into buffers kept between steps, which the next step overwrites; for a
+        # caller that copies what it keeps (the single environment reads every value out).
+        self.reuse_outputs = False
         self.history = np.zeros((batch_size, cfg.history, self.obs_size))
         n = self.engine.system.n_bridge
         if n:
@@ -729,20 +747,21 @@ class SuspensionTask:
     ) -> tuple[FloatArray, dict[str, FloatArray], FloatArray, FloatArray]:
         """:meth:`step` in one compiled call (the same arithmetic as the numpy path, no noise):
         actions to forces, the Newmark substeps, then rewards, terminations and observation."""
-        from .physics import _kernel
-
         engine = self.engine
         if engine.rough_values is None or engine.rough_slopes is None:
             raise RuntimeError("reset every member (reset_member) before the first step")
         if self._kernel_static is None:
             packed = self._packed_constants()
-            self._kernel_static = (packed, np.empty(packed.scratch_size))
-        packed, scratch = self._kernel_static
-        out = packed.outputs()
-        _kernel.task_step_packed(
+            self._kernel_static = (packed, np.empty(packed.scratch_size), packed.outputs())
+        packed, scratch, kept = self._kernel_static
+        kernel = _compiled_kernel()
+        out = kept if self.reuse_outputs else packed.outputs()
+        if action.dtype != np.float64 or not action.flags.c_contiguous:
+            action = np.ascontiguousarray(action, dtype=np.float64)
+        kernel.task_step_packed(
             self.n_sub,
-            _kernel.chunks_for(self.batch),
-            np.ascontiguousarray(action, dtype=np.float64),
+            kernel.chunks_for(self.batch),  # each call: numba's thread count may change
+            action,
             *packed.arguments(self, scratch),
             *out.values(),
         )

@@ -11,7 +11,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..arrays import BoolArray, FloatArray
+from ..arrays import FloatArray
 from ..control.pipeline import ActionPipeline
 from ..control.residual import Controller
 from ..physics.bridge import ModalBridge
@@ -249,6 +249,9 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         self.render_mode = render_mode
         self.task = SuspensionTask(task_config(kwargs, on_bridge), 1, bridge)
+        # step() reads every output into fresh values (floats, a float32 copy of the
+        # observation), so the task may write them into arrays kept between steps.
+        self.task.reuse_outputs = True
         fps = 1.0 / self.task.config.control_dt
         self.metadata = {**self.metadata, "render_fps": round(fps) if fps.is_integer() else fps}
         self.pipeline = ActionPipeline(self.task.config, base, residual_scale, shield)
@@ -294,14 +297,15 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
         reads_obs = self.pipeline.reads_obs
         if reads_obs:
             a = self.pipeline(self._last_obs, a)
-        obs, terms, terminated, truncated, gap_max = self._step_task(a[None, :])
-        e = self.task.engine
+        task = self.task
+        obs, terms, terminated, truncated = task.step(a[None, :], [self.np_random], _ONE_ACTIVE)
+        e = task.engine
         # One member: .item() reads each value as a Python float or bool (half the time of
         # float(x[0]), which goes through a numpy scalar).
         info = {k: terms[k].item() for k in REWARD_TERMS}
         reward = sum(info.values())
-        info["gap_deviation_max"] = gap_max.item()
-        info["band_exit"] = self.task.last_band_exit.item()
+        info["gap_deviation_max"] = task.last_gap_max.item()
+        info["band_exit"] = task.last_band_exit.item()
         info.update(self._scenario)
         info["x_vehicle"] = e.x_start + e.speed.item() * e.t.item()
         share = self.pipeline.guard_share
@@ -315,12 +319,6 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
         if reads_obs:
             self._last_obs = out.copy()
         return out, reward, done_term, done_trunc, info
-
-    def _step_task(
-        self, a: FloatArray
-    ) -> tuple[FloatArray, dict, BoolArray, BoolArray, FloatArray]:
-        obs, terms, terminated, truncated = self.task.step(a, [self.np_random], _ONE_ACTIVE)
-        return obs, terms, terminated, truncated, self.task.last_gap_max
 
     @property
     def base(self) -> Controller | None:

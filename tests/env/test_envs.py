@@ -112,6 +112,31 @@ def test_determinism_200_steps_and_seeds_differ() -> None:
     assert not np.allclose(a, c)
 
 
+def test_what_a_step_returned_is_not_changed_by_the_next() -> None:
+    # The single environment's task writes its outputs into kept buffers; what step returned
+    # must be the caller's own. A task returns fresh arrays unless told otherwise.
+    env = _short_ground()
+    env.reset(seed=3)
+    first = env.step(np.full(env.action_space.shape, 0.2, dtype=np.float32))
+    kept = copy.deepcopy(first)
+    second = env.step(np.full(env.action_space.shape, -0.2, dtype=np.float32))
+    assert not np.array_equal(first[0], second[0])
+    np.testing.assert_array_equal(first[0], kept[0])
+    assert first[1:4] == kept[1:4] and first[4] == kept[4]
+
+    task = SuspensionTask(TaskConfig(on_bridge=False, simulation=SHORT), 2)
+    assert not task.reuse_outputs
+    for i in range(2):
+        task.reset_member(i, np.random.default_rng(i))
+    active = np.ones(2, dtype=bool)
+    rngs = [np.random.default_rng(9), np.random.default_rng(10)]
+    out = task.step(np.full((2, task.n_actions), 0.2), rngs, active)
+    held = copy.deepcopy(out)
+    task.step(np.full((2, task.n_actions), -0.2), rngs, active)
+    for a, b in zip((out[0], *out[1].values(), *out[2:]), (held[0], *held[1].values(), *held[2:])):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_reward_is_the_sum_of_its_terms() -> None:
     env = MaglevBridgeEnv(wind_speed=25.0)
     env.reset(seed=1)

@@ -52,8 +52,11 @@ from .arrays import BoolArray, FloatArray
 from .physics.bridge import ModalBridge
 from .physics.engine import CrossingEngine, validate_member
 from .physics.metrics import OnlineWeighting
-from .physics.simulate import SimulationConfig
+from .physics.params import check_speed_kmh, is_number
+from .physics.roughness import check_profile_size
+from .physics.simulate import SimulationConfig, check_steps
 from .physics.vehicle import BOGIE0, HEAVE, PITCH, ROLL, SWAY, YAW
+from .physics.wind import CALM_WIND_M_S, check_field_size
 
 Range = float | tuple[float, float]
 
@@ -418,6 +421,7 @@ class SuspensionTask:
         self.max_control_steps = np.zeros(batch_size, dtype=np.int64)
         self._build_layout()
         self._kernel_static: tuple | None = None
+        self._sizes_checked: set[float] = set()  # slowest speeds whose crossing sizes passed
         # The compiled post-physics step (rewards, observation) where the engine has numba;
         # False keeps the numpy path, its reference.
         self.use_kernel = True
@@ -573,11 +577,6 @@ class SuspensionTask:
         reset. A wind speed below :data:`~maglev_env.physics.wind.CALM_WIND_M_S` (1e-6 m/s) is
         calm, 0: the aerodynamics divide by it.
         """
-        from .physics.params import check_speed_kmh, is_number
-        from .physics.roughness import check_profile_size
-        from .physics.simulate import check_steps
-        from .physics.wind import CALM_WIND_M_S, check_field_size
-
         cfg = self.config
         names = ("speed_kmh", "wind_speed", "load")
         ranges = {name: getattr(cfg, name) for name in names}  # (low, high) pairs
@@ -606,10 +605,12 @@ class SuspensionTask:
                 fixed[name] = float(value)
         engine = self.engine
         slowest = fixed.get("speed_kmh", ranges["speed_kmh"][0])
-        steps = engine.crossing_steps(slowest)
-        check_steps(steps, engine.config, slowest)
-        check_field_size(cfg.simulation.wind, (steps + 1) * engine.dt, engine.wind_nodes.size)
-        check_profile_size(cfg.simulation.roughness, engine.rough_start, engine.rough_end)
+        if slowest not in self._sizes_checked:  # they depend on the slowest speed alone
+            steps = engine.crossing_steps(slowest)
+            check_steps(steps, engine.config, slowest)
+            check_field_size(cfg.simulation.wind, (steps + 1) * engine.dt, engine.wind_nodes.size)
+            check_profile_size(cfg.simulation.roughness, engine.rough_start, engine.rough_end)
+            self._sizes_checked.add(slowest)
         values = []
         for name in names:
             lo, hi = ranges[name]
@@ -809,7 +810,8 @@ class SuspensionTask:
         common = np.empty((members.size, 3))
         common[:, 0] = engine.speed_kmh[members]
         common[:, 1] = (x >= 0.0) & (x <= engine.bridge_length) & engine.on_bridge
-        common[:, 2] = np.clip((x - engine.x_start) / (engine.x_end - engine.x_start), 0.0, 1.0)
+        progress = (x - engine.x_start) / (engine.x_end - engine.x_start)
+        common[:, 2] = np.minimum(np.maximum(progress, 0.0), 1.0)  # np.clip: twice the calls
         # One gather from the concatenated sources builds the frame (see _build_layout).
         src = np.concatenate(
             [
@@ -835,4 +837,4 @@ class SuspensionTask:
                 noise = gen.normal(0.0, cfg.sensor_noise_std, self.obs_size)
                 raw[row] += noise * self._noise_mask * self._scale
         # Sensors saturate at their measuring range (documented in the env's table).
-        return np.clip(raw, self._low, self._high) / self._scale
+        return np.minimum(np.maximum(raw, self._low), self._high) / self._scale

@@ -144,7 +144,8 @@ class VehicleAerodynamics:
         v_r2 = cw**2 + v**2
         yaw = np.degrees(np.arctan2(np.abs(cw), v))
         # Linear interpolation in the yaw table: one search, one gather of all four columns.
-        i = np.clip(np.searchsorted(self.yaw_deg, yaw, side="right") - 1, 0, self.yaw_deg.size - 2)
+        i = np.searchsorted(self.yaw_deg, yaw, side="right") - 1
+        i = np.minimum(np.maximum(i, 0), self.yaw_deg.size - 2)  # np.clip: twice the calls
         w = ((yaw - self.yaw_deg[i]) / self._yaw_step[i])[..., None]
         coeff = self.coeff[i] * (1.0 - w) + self.coeff[i + 1] * w
         # A crosswind towards -y mirrors side force, roll and yaw moments; lift keeps its sign.

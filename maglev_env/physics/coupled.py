@@ -364,7 +364,7 @@ class CoupledSystem:
         n_grid = table.shape[0]
         s = (x[..., None] + self.contact_x) * self.grid_scale
         on = (s >= 0.0) & (s <= n_grid - 1)
-        s = np.clip(s, 0.0, n_grid - 1)
+        s = np.minimum(np.maximum(s, 0.0), n_grid - 1)  # np.clip: twice the calls
         i0 = np.minimum(s.astype(np.intp), n_grid - 2)
         w = ((s - i0) * on)[..., None, None]
         rows = table[i0, self._contact_index] * ((1.0 - w) * on[..., None, None])

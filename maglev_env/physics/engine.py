@@ -166,6 +166,10 @@ class CrossingEngine:
         self.state = CoupledState(*(np.zeros((b, self.system.n_dof)) for _ in range(3)))
         self._member_ready = np.zeros(b, dtype=bool)
         self._member_constants: list[tuple[float, float] | None] = [None] * b
+        # K at the start of the route (static solve of a reset), by member, with the key it was
+        # built for: the start and so Phi are the same at every reset.
+        self._start_stiffness: list[tuple[tuple, FloatArray] | None] = [None] * b
+        self._start_shapes: tuple[FloatArray, FloatArray] | None = None  # see inputs
         # The compiled substep loop when numba is installed (MAGLEV_ENV_NO_NUMBA=1 disables);
         # numba itself is imported on the first compiled step.
         self.use_kernel = kernel_available()
@@ -256,7 +260,7 @@ class CrossingEngine:
         # the nodes, which reach one spacing beyond the route.
         nodes = self.wind_nodes
         s = (self.x_start + speed * spectrum.t - nodes[0]) * (1.0 / cfg.wind.node_spacing_m)
-        np.clip(s, 0.0, nodes.size - 1.0, out=s)
+        np.minimum(np.maximum(s, 0.0, out=s), nodes.size - 1.0, out=s)
         k = np.minimum(s.astype(np.intp), nodes.size - 2)
         frac = s - k
         rows = np.arange(nt)
@@ -285,11 +289,17 @@ class CrossingEngine:
 
         # Static equilibrium under the loads at t = 0 (no start-up transient).
         members = np.array([i])
-        inp = self.inputs(members, np.zeros(1))
+        inp = self.inputs(members, np.zeros(1), at_start=True)
         force = self.force(inp, members)
         phi = inp["phi"][0]
         phi_rate = inp["phi_rate"][0] if "phi_rate" in inp else None
-        u0 = self.system.static_displacement(phi, force[0], i, phi_rate)
+        # CoupledSystem.static_displacement with K kept: it depends on the member's constants
+        # and, through the convective rate, on the speed alone (Phi at the start is fixed).
+        key = (load, wind_speed, None if phi_rate is None else speed)
+        kept = self._start_stiffness[i]
+        if kept is None or kept[0] != key:
+            kept = self._start_stiffness[i] = (key, self.system.stiffness(phi, i, phi_rate))
+        u0 = np.linalg.solve(kept[1], force[0])
         self.state.u[i] = u0
         self.state.v[i] = 0.0
         self.state.a[i] = 0.0
@@ -355,8 +365,12 @@ class CrossingEngine:
             return self.x_start + self.speed * self.t
         return self.x_start + self.speed[members] * t
 
-    def inputs(self, members: IndexArray, t: FloatArray) -> dict[str, FloatArray]:
+    def inputs(
+        self, members: IndexArray, t: FloatArray, at_start: bool = False
+    ) -> dict[str, FloatArray]:
         """Exogenous inputs for members ``members`` at their own times ``t`` (same shape (k,)).
+        ``at_start``: all of ``t`` are 0, so the contact shapes (and slopes) are those at the
+        route's start, kept after the first call (read-only arrays).
 
         Returns contact shapes ``phi`` (k, 2nc, n), ``irregularity`` and ``irregularity_rate``
         (k, 2nc), ``f_vehicle`` (k, n_vehicle), ``f_bridge`` (k, n) or None, ``wind_u`` (k,)
@@ -369,12 +383,23 @@ class CrossingEngine:
         nc = self.n_contacts
         speed = self.speed[members]
         x = self.x_start + speed * t
-        phi = sysm.contact_shapes(x)
+        start = self._start_shapes
+        if at_start and start is None:
+            x0 = np.full(1, self.x_start)
+            slopes = sysm.contact_slopes(x0) if sysm.include_convective_rate else x0
+            start = self._start_shapes = (sysm.contact_shapes(x0), slopes)
+            for array in start:
+                array.setflags(write=False)
+        if at_start and start is not None:
+            phi = np.broadcast_to(start[0], (x.size, *start[0].shape[1:]))
+        else:
+            phi = sysm.contact_shapes(x)
 
         # Roughness (Eq. 11) under each magnet: gather on the member's uniform grid.
         xj = x[:, None] + self.contact_x
         nx = self.rough_values.shape[-1]
-        s = np.clip((xj - self.rough_x0) / self.rough_dx, 0.0, nx - 1.0)
+        # np.minimum / np.maximum: np.clip's Python layers cost twice as much on a few values.
+        s = np.minimum(np.maximum((xj - self.rough_x0) / self.rough_dx, 0.0), nx - 1.0)
         k0 = np.minimum(s.astype(np.intp), nx - 2)
         w = s - k0
         rails = np.minimum(self.rails, self.rough_values.shape[1] - 1)
@@ -389,7 +414,7 @@ class CrossingEngine:
 
         # Wind tables on the wind time grid: linear in time.
         nt = self.wind_u.shape[1]
-        st = np.clip(t / self.wind_dt, 0.0, nt - 1.0)
+        st = np.minimum(np.maximum(t / self.wind_dt, 0.0), nt - 1.0)
         i0 = np.minimum(st.astype(np.intp), nt - 2)
         wt = st - i0
         u = self.wind_u[members, i0] * (1.0 - wt) + self.wind_u[members, i0 + 1] * wt
@@ -410,7 +435,8 @@ class CrossingEngine:
         }
         if sysm.include_convective_rate:
             # d/dt Phi(x_j(t)) = V dPhi/dx (chain rule; coupled module docstring).
-            out["phi_rate"] = speed[:, None, None] * sysm.contact_slopes(x)
+            slopes = start[1] if at_start and start is not None else sysm.contact_slopes(x)
+            out["phi_rate"] = speed[:, None, None] * slopes
         return out
 
     def force(

@@ -133,7 +133,8 @@ def test_what_a_step_returned_is_not_changed_by_the_next() -> None:
     out = task.step(np.full((2, task.n_actions), 0.2), rngs, active)
     held = copy.deepcopy(out)
     task.step(np.full((2, task.n_actions), -0.2), rngs, active)
-    for a, b in zip((out[0], *out[1].values(), *out[2:]), (held[0], *held[1].values(), *held[2:])):
+    returned = (out[0], *out[1].values(), *out[2:])
+    for a, b in zip(returned, (held[0], *held[1].values(), *held[2:]), strict=True):
         np.testing.assert_array_equal(a, b)
 
 

@@ -563,3 +563,36 @@ def test_member_constants_are_views_into_one_buffer() -> None:
     clone = copy.deepcopy(system)
     clone.kp[0] = 1.0
     assert clone.member_buffer[0] == 1.0 and system.kp[0, 0] != 1.0
+
+
+@pytest.mark.parametrize("convective", [False, True])
+def test_every_reset_starts_in_its_own_static_equilibrium(convective: bool) -> None:
+    # The engine keeps K of the route's start between resets, by member; each reset, after a
+    # change of payload, mean wind or speed, of either member, must solve its own K X = F.
+    from maglev_env.physics.bridge import paper_bridge
+    from maglev_env.physics.engine import CrossingEngine
+    from maglev_env.physics.params import PaperBridgeParams
+
+    short = PaperBridgeParams(side_span_m=10.0, main_span_m=30.0)
+    cfg = SimulationConfig(
+        approach_m=10.0, exit_m=10.0, bridge=short, include_convective_rate=convective
+    )
+    engine = CrossingEngine(cfg, True, 2, paper_bridge(short))
+    rng = np.random.default_rng(SEED)
+    scenarios = [
+        (0, 100.0, 10.0, 0.5),
+        (1, 100.0, 10.0, 0.5),
+        (1, 140.0, 10.0, 0.5),
+        (0, 140.0, 20.0, 0.0),
+        (1, 140.0, 20.0, 1.0),
+        (0, 100.0, 10.0, 0.5),
+    ]
+    for i, speed, wind, load in scenarios:
+        engine.reset_member(i, speed, wind, load, rng)
+        inp = engine.last_reset_inputs
+        assert inp is not None
+        phi_rate = inp["phi_rate"][0] if convective else None
+        force = engine.force(inp, np.array([i]))[0]
+        k = engine.system.stiffness(inp["phi"][0], i, phi_rate)
+        np.testing.assert_array_equal(engine.state.u[i], np.linalg.solve(k, force))
+        assert np.abs(k @ engine.state.u[i] - force).max() <= 1e-9 * np.abs(force).max()

@@ -169,7 +169,7 @@ class CrossingEngine:
         # K at the start of the route (static solve of a reset), by member, with the key it was
         # built for: the start and so Phi are the same at every reset.
         self._start_stiffness: list[tuple[tuple, FloatArray] | None] = [None] * b
-        self._start_shapes: tuple[FloatArray, FloatArray] | None = None  # see inputs
+        self._start: tuple | None = None  # see _start_inputs
         # The compiled substep loop when numba is installed (MAGLEV_ENV_NO_NUMBA=1 disables);
         # numba itself is imported on the first compiled step.
         self.use_kernel = kernel_available()
@@ -289,7 +289,7 @@ class CrossingEngine:
 
         # Static equilibrium under the loads at t = 0 (no start-up transient).
         members = np.array([i])
-        inp = self.inputs(members, np.zeros(1), at_start=True)
+        inp = self._start_inputs(i)
         force = self.force(inp, members)
         phi = inp["phi"][0]
         phi_rate = inp["phi_rate"][0] if "phi_rate" in inp else None
@@ -365,12 +365,8 @@ class CrossingEngine:
             return self.x_start + self.speed * self.t
         return self.x_start + self.speed[members] * t
 
-    def inputs(
-        self, members: IndexArray, t: FloatArray, at_start: bool = False
-    ) -> dict[str, FloatArray]:
+    def inputs(self, members: IndexArray, t: FloatArray) -> dict[str, FloatArray]:
         """Exogenous inputs for members ``members`` at their own times ``t`` (same shape (k,)).
-        ``at_start``: all of ``t`` are 0, so the contact shapes (and slopes) are those at the
-        route's start, kept after the first call (read-only arrays).
 
         Returns contact shapes ``phi`` (k, 2nc, n), ``irregularity`` and ``irregularity_rate``
         (k, 2nc), ``f_vehicle`` (k, n_vehicle), ``f_bridge`` (k, n) or None, ``wind_u`` (k,)
@@ -383,17 +379,7 @@ class CrossingEngine:
         nc = self.n_contacts
         speed = self.speed[members]
         x = self.x_start + speed * t
-        start = self._start_shapes
-        if at_start and start is None:
-            x0 = np.full(1, self.x_start)
-            slopes = sysm.contact_slopes(x0) if sysm.include_convective_rate else x0
-            start = self._start_shapes = (sysm.contact_shapes(x0), slopes)
-            for array in start:
-                array.setflags(write=False)
-        if at_start and start is not None:
-            phi = np.broadcast_to(start[0], (x.size, *start[0].shape[1:]))
-        else:
-            phi = sysm.contact_shapes(x)
+        phi = sysm.contact_shapes(x)
 
         # Roughness (Eq. 11) under each magnet: gather on the member's uniform grid.
         xj = x[:, None] + self.contact_x
@@ -435,8 +421,57 @@ class CrossingEngine:
         }
         if sysm.include_convective_rate:
             # d/dt Phi(x_j(t)) = V dPhi/dx (chain rule; coupled module docstring).
-            slopes = start[1] if at_start and start is not None else sysm.contact_slopes(x)
-            out["phi_rate"] = speed[:, None, None] * slopes
+            out["phi_rate"] = speed[:, None, None] * sysm.contact_slopes(x)
+        return out
+
+    def _start_inputs(self, i: int) -> dict[str, FloatArray]:
+        """:meth:`inputs` of member ``i`` at t = 0, the same values by the same operations
+        (for the static solve of a reset): at the route's start the magnets stand at the same
+        places at every reset, so Phi, its slopes and the roughness grid cells under them are
+        kept (read-only), and t = 0 is the wind tables' first sample (weights 1 and 0)."""
+        assert self.rough_values is not None and self.rough_slopes is not None
+        sysm = self.system
+        nc = self.n_contacts
+        n_rails, nx = self.rough_values.shape[1:]
+        key = (self.rough_x0, self.rough_dx, n_rails, nx)
+        start = self._start
+        if start is None or start[0] != key:
+            x0 = np.full(1, self.x_start)
+            s = np.minimum(
+                np.maximum((x0[:, None] + self.contact_x - key[0]) / key[1], 0.0), nx - 1.0
+            )
+            k0 = np.minimum(s.astype(np.intp), nx - 2)
+            w = s - k0
+            rails = np.minimum(self.rails, n_rails - 1)
+            cells = (rails * nx + k0)[0]  # in the member's flattened (n_rails, nx) table
+            slopes = sysm.contact_slopes(x0) if sysm.include_convective_rate else x0
+            parts = (sysm.contact_shapes(x0), slopes, cells, cells + 1, 1.0 - w[0], w[0], x0)
+            for array in parts:
+                array.setflags(write=False)
+            start = self._start = (key, *parts)
+        _, phi, phi_slopes, c0, c1, w0, w1, x = start
+        speed = self.speed[i : i + 1]
+        vals, slopes = self.rough_values[i].reshape(-1), self.rough_slopes[i].reshape(-1)
+        irr = np.zeros((1, sysm.n_primary))
+        irr[0, :nc] = vals[c0] * w0 + vals[c1] * w1
+        rate = np.zeros_like(irr)
+        rate[0, :nc] = speed * (slopes[c0] * w0 + slopes[c1] * w1)
+        u = self.wind_u[i : i + 1, 0] * 1.0 + self.wind_u[i : i + 1, 1] * 0.0
+        aero = self.aero.forces(self.wind_speed[i : i + 1] + u, speed)
+        out = {
+            "x": x,
+            "phi": phi,
+            "irregularity": irr,
+            "irregularity_rate": rate,
+            "f_vehicle": aero @ self.aero_map.T,
+            "f_bridge": None,
+            "wind_u": u,
+        }
+        if self.bridge is not None:
+            fb = self.bridge_force
+            out["f_bridge"] = fb[i : i + 1, 0] * 1.0 + fb[i : i + 1, 1] * 0.0
+        if sysm.include_convective_rate:
+            out["phi_rate"] = speed[:, None, None] * phi_slopes
         return out
 
     def force(

@@ -596,3 +596,31 @@ def test_every_reset_starts_in_its_own_static_equilibrium(convective: bool) -> N
         k = engine.system.stiffness(inp["phi"][0], i, phi_rate)
         np.testing.assert_array_equal(engine.state.u[i], np.linalg.solve(k, force))
         assert np.abs(k @ engine.state.u[i] - force).max() <= 1e-9 * np.abs(force).max()
+
+
+@pytest.mark.parametrize(("on_bridge", "convective"), [(True, False), (True, True), (False, False)])
+def test_start_inputs_equal_the_general_inputs_at_t_0(on_bridge: bool, convective: bool) -> None:
+    # A reset reads the inputs at the route's start from kept positions; they must be what
+    # CrossingEngine.inputs gives at t = 0, for each member and after the fields changed.
+    from maglev_env.physics.bridge import paper_bridge
+    from maglev_env.physics.engine import CrossingEngine
+    from maglev_env.physics.params import PaperBridgeParams
+
+    short = PaperBridgeParams(side_span_m=10.0, main_span_m=30.0)
+    cfg = SimulationConfig(
+        approach_m=10.0, exit_m=10.0, bridge=short, include_convective_rate=convective
+    )
+    engine = CrossingEngine(cfg, on_bridge, 3, paper_bridge(short))
+    rng = np.random.default_rng(SEED)
+    for i, speed, wind in [(2, 100.0, 15.0), (0, 150.0, 25.0), (2, 80.0, 5.0)]:
+        engine.reset_member(i, speed, wind, 0.5, rng)
+        for j in (0, 2) if i == 0 else (i,):
+            kept = engine._start_inputs(j)
+            general = engine.inputs(np.array([j]), np.zeros(1))
+            assert kept.keys() == general.keys()
+            for name, value in general.items():
+                if value is None:
+                    assert kept[name] is None
+                else:
+                    np.testing.assert_array_equal(kept[name], value, err_msg=name)
+        assert np.abs(engine._start_inputs(i)["irregularity"]).max() > 0.0

@@ -104,6 +104,39 @@ def test_slope_is_derivative_of_elevation() -> None:
     assert np.max(np.abs(central - slope)) < 1e-3 * np.max(np.abs(slope))
 
 
+@pytest.mark.parametrize("shared", [True, False])
+def test_profile_and_slope_are_eq_11_wave_sum(shared: bool) -> None:
+    # Eq. 11 summed term by term at a few grid points, against the FFT synthesis: phases drawn
+    # as documented (one row of uniform draws per stored rail), the frequency grid W_k = k dW of
+    # the synthesis period. With the synthesis's own bin variances the sums agree to rounding;
+    # with the closed-form bin integrals of the FRA PSD to the error of Simpson's rule on the
+    # steep low-frequency bins (1e-5 of the peak).
+    from scipy import fft
+
+    from maglev_env.physics.roughness import _bin_variances, _grid_sizes
+
+    params = RoughnessParams(rails_share_profile=shared)
+    x_start, x_end = 5.0, 305.0
+    profile = generate_profile(params, x_start, x_end, np.random.default_rng(11))
+    _, n_points = _grid_sizes(params, x_start, x_end)
+    d_omega = 2.0 * np.pi / (fft.next_fast_len(n_points, real=True) * params.dx_m)
+    k, variances = _bin_variances(params.psd, params.omega_min, params.omega_max, d_omega)
+    lo = np.clip((k - 0.5) * d_omega, params.omega_min, params.omega_max)
+    hi = np.clip((k + 0.5) * d_omega, params.omega_min, params.omega_max)
+    assert isinstance(params.psd, FRAGuidewayPSD)
+    exact = [_fra_band_integral(params.psd, *b) for b in zip(lo, hi, strict=True)]
+    phases = np.random.default_rng(11).uniform(0.0, 2.0 * np.pi, (profile.values.shape[0], k.size))
+    j = np.array([0, 1, 777, 4321, profile.nx - 1])
+    arg = (k * d_omega)[None, None, :] * (j * params.dx_m)[None, :, None] - phases[:, None, :]
+    scale_r, scale_s = np.abs(profile.values).max(), np.abs(profile.slopes).max()
+    for bin_variance, tol in ((variances, 1e-12), (np.array(exact), 1e-4)):
+        a = np.sqrt(2.0 * bin_variance)
+        r = np.sum(a * np.cos(arg), axis=-1)
+        slope = -np.sum(a * k * d_omega * np.sin(arg), axis=-1)
+        np.testing.assert_allclose(profile.values[:, j], r, rtol=0, atol=tol * scale_r)
+        np.testing.assert_allclose(profile.slopes[:, j], slope, rtol=0, atol=tol * scale_s)
+
+
 def test_finer_grid_samples_the_same_wave_sum() -> None:
     coarse_params = RoughnessParams()
     fine_params = RoughnessParams(dx_m=coarse_params.dx_m / 2.0)

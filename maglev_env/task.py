@@ -632,10 +632,9 @@ class SuspensionTask:
         self.prev_action[i] = 0.0
         self.control_steps[i] = 0
         self.max_control_steps[i] = math.ceil(self.engine.n_steps[i] / self.n_sub)
-        mask = np.zeros(self.batch, dtype=bool)
-        mask[i] = True
-        self.wk.reset(mask)
-        self.wd.reset(mask)
+        # OnlineWeighting.reset of member i alone, without building and checking a mask.
+        self.wk.state[..., i] = 0.0
+        self.wd.state[..., i] = 0.0
         members = np.array([i])
         inp = self.engine.last_reset_inputs  # at t = 0, from the engine's static solve
         assert inp is not None

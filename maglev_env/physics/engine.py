@@ -142,6 +142,7 @@ class CrossingEngine:
         self.rough_end = self.x_end + self.contact_x.max() + margin
         spacing = cfg.wind.node_spacing_m
         self.wind_nodes = node_positions(self.x_start - spacing, self.x_end + spacing, spacing)
+        self.wind_nodes.setflags(write=False)  # a constant; wind_spectrum checks it once
         self.wind_dt = cfg.wind.time_step_s
         self.projection = (
             None if self.bridge is None else self.bridge.nodal_projection(self.wind_nodes)

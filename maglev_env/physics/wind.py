@@ -161,12 +161,21 @@ def davenport_coherence(
     return np.asarray(np.exp(-decay * n * dx / mean_speed))
 
 
+_CHECKED: list[FloatArray] = []  # the last read-only node array that passed _check_nodes
+
+
 def _check_nodes(x_nodes: ArrayLike) -> FloatArray:
+    # A read-only float64 array that passed before cannot have changed (a crossing engine
+    # passes its own at every reset): its checks are skipped.
+    if _CHECKED and x_nodes is _CHECKED[0] and not _CHECKED[0].flags.writeable:
+        return _CHECKED[0]
     x = np.asarray(x_nodes, dtype=float)
     if x.ndim != 1 or x.size == 0 or not np.isfinite(x).all():
         raise ValueError("x_nodes must be a non-empty 1-D array of finite positions (m)")
     if (x[1:] <= x[:-1]).any():
         raise ValueError("x_nodes must be strictly increasing")
+    if x is x_nodes and not x.flags.writeable and x.base is None:
+        _CHECKED[:] = [x]
     return x
 
 

@@ -130,8 +130,9 @@ class VehicleAerodynamics:
         self.coeff = table[:, 1:] * scale
         self.half_rho = 0.5 * air_density
         self._yaw_step = np.diff(self.yaw_deg)
-        self._mirror = np.array([1.0, 0.0, 1.0, 1.0])
-        self._keep = np.array([0.0, 1.0, 0.0, 0.0])
+        self._coeff_next = self.coeff[1:].copy()  # row i + 1 at index i: one gather fewer
+        # A crosswind towards -y mirrors side force, roll and yaw moments; lift keeps its sign.
+        self._signs = np.array([[1.0, 1.0, 1.0, 1.0], [-1.0, 1.0, -1.0, -1.0]])
 
     def forces(self, crosswind: FloatArray, speed: float | FloatArray) -> FloatArray:
         """[side, lift, roll, yaw] (N, N m) for crosswind U + u (m/s) and vehicle speed V (m/s).
@@ -147,7 +148,6 @@ class VehicleAerodynamics:
         i = np.searchsorted(self.yaw_deg, yaw, side="right") - 1
         i = np.minimum(np.maximum(i, 0), self.yaw_deg.size - 2)  # np.clip: twice the calls
         w = ((yaw - self.yaw_deg[i]) / self._yaw_step[i])[..., None]
-        coeff = self.coeff[i] * (1.0 - w) + self.coeff[i + 1] * w
-        # A crosswind towards -y mirrors side force, roll and yaw moments; lift keeps its sign.
-        sign = np.where(cw < 0.0, -1.0, 1.0)[..., None] * self._mirror + self._keep
+        coeff = self.coeff[i] * (1.0 - w) + self._coeff_next[i] * w
+        sign = self._signs[(cw < 0.0).astype(np.intp)]
         return self.half_rho * v_r2[..., None] * coeff * sign

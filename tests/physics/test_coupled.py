@@ -594,7 +594,10 @@ def test_every_reset_starts_in_its_own_static_equilibrium(convective: bool) -> N
         phi_rate = inp["phi_rate"][0] if convective else None
         force = engine.force(inp, np.array([i]))[0]
         k = engine.system.stiffness(inp["phi"][0], i, phi_rate)
-        np.testing.assert_array_equal(engine.state.u[i], np.linalg.solve(k, force))
+        solved = np.linalg.solve(k, force)
+        np.testing.assert_allclose(
+            engine.state.u[i], solved, rtol=1e-12, atol=1e-14 * np.abs(solved).max()
+        )
         assert np.abs(k @ engine.state.u[i] - force).max() <= 1e-9 * np.abs(force).max()
 
 

@@ -11,12 +11,7 @@ from stable_baselines3.common.vec_env import VecMonitor
 
 from agents.balance import VecWindBalance, check_balance
 from agents.sb3_vec_env import MaglevSB3VecEnv
-from maglev_env.physics.params import PaperBridgeParams
-from maglev_env.physics.simulate import SimulationConfig
-
-SHORT = SimulationConfig(
-    approach_m=10.0, exit_m=10.0, bridge=PaperBridgeParams(side_span_m=10.0, main_span_m=20.0)
-)
+from tests.routes import SHORT
 
 
 @pytest.mark.parametrize("value", [0, -1.0, 60.0, True, "5"])

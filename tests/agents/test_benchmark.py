@@ -33,14 +33,10 @@ from agents.benchmark import (
 from agents.controllers import PassiveController
 from maglev_env.envs import MaglevBridgeEnv
 from maglev_env.physics.metrics import weighted_rms
-from maglev_env.physics.params import PaperBridgeParams
-from maglev_env.physics.simulate import SimulationConfig
 from maglev_env.physics.vehicle import HEAVE, SWAY
+from tests.routes import SHORT
 
 ROOT = Path(__file__).resolve().parents[2]
-SHORT = SimulationConfig(
-    approach_m=10.0, exit_m=10.0, bridge=PaperBridgeParams(side_span_m=10.0, main_span_m=20.0)
-)
 BASE: dict[str, Any] = {"simulation": SHORT}
 GROUND = make_scenario("ground", 200.0, 5.0)
 BRIDGE = make_scenario("bridge", 200.0, 5.0)

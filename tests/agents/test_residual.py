@@ -17,12 +17,8 @@ from agents.residual import BASES, ResidualController, check_residual, combine, 
 from agents.sb3_vec_env import MaglevSB3VecEnv
 from agents.skyhook import SkyhookController
 from maglev_env.envs import MaglevBridgeVectorEnv
-from maglev_env.physics.params import PaperBridgeParams
-from maglev_env.physics.simulate import SimulationConfig
+from tests.routes import SHORT
 
-SHORT = SimulationConfig(
-    approach_m=10.0, exit_m=10.0, bridge=PaperBridgeParams(side_span_m=10.0, main_span_m=20.0)
-)
 KW = {"on_bridge": False, "simulation": SHORT, "speed_kmh": 200.0, "wind_speed": 5.0}
 
 

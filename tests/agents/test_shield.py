@@ -19,13 +19,9 @@ from maglev_env.control.shield import (
 )
 from maglev_env.control.skyhook import ObservationLayout
 from maglev_env.envs import MaglevBridgeEnv, MaglevBridgeVectorEnv
-from maglev_env.physics.params import PaperBridgeParams
-from maglev_env.physics.simulate import SimulationConfig
 from maglev_env.task import TaskConfig
+from tests.routes import SHORT
 
-SHORT = SimulationConfig(
-    approach_m=10.0, exit_m=10.0, bridge=PaperBridgeParams(side_span_m=10.0, main_span_m=20.0)
-)
 KW = {"on_bridge": False, "simulation": SHORT, "speed_kmh": 200.0, "wind_speed": 5.0}
 
 

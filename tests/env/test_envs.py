@@ -15,16 +15,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import maglev_env
-from maglev_env import Crossing, Scenario, SimulationConfig
+from maglev_env import Crossing, Scenario
 from maglev_env.envs import MaglevBridgeEnv, MaglevBridgeVectorEnv, register_envs
-from maglev_env.physics.params import PaperBridgeParams
 from maglev_env.task import SuspensionTask, TaskConfig
-
-# A 40 m "bridge" length makes a ground route of 60 m: about 100 control steps at 200 km/h, so
-# episodes end (truncation, autoreset) within a short test.
-SHORT = SimulationConfig(
-    approach_m=10.0, exit_m=10.0, bridge=PaperBridgeParams(side_span_m=10.0, main_span_m=20.0)
-)
+from tests.routes import SHORT
 
 
 def _short_ground(**kwargs: object) -> MaglevBridgeEnv:

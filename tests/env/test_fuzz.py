@@ -29,12 +29,9 @@ from maglev_env.physics.bridge import (
     BridgeFileError,
     ModalBridge,
 )
-from maglev_env.physics.params import PaperBridgeParams
-from maglev_env.physics.simulate import Scenario, SimulationConfig, simulate
+from maglev_env.physics.simulate import Scenario, simulate
+from tests.routes import SHORT
 
-SHORT = SimulationConfig(
-    approach_m=10.0, exit_m=10.0, bridge=PaperBridgeParams(side_span_m=10.0, main_span_m=20.0)
-)
 FUZZ = settings(
     deadline=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],

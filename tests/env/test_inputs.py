@@ -24,15 +24,13 @@ from maglev_env.cli import main as cli_main
 from maglev_env.envs import MaglevBridgeEnv
 from maglev_env.envs.maglev_bridge import MaglevBridgeVectorEnv
 from maglev_env.physics.engine import validate_member
-from maglev_env.physics.params import MAX_SPEED_KMH, MIN_SPEED_KMH, PaperBridgeParams
+from maglev_env.physics.params import MAX_SPEED_KMH, MIN_SPEED_KMH
 from maglev_env.physics.roughness import RoughnessParams, generate_profile
 from maglev_env.physics.simulate import Crossing, Scenario, SimulationConfig, simulate
 from maglev_env.physics.wind import WindParams, node_positions, simulate_wind_field
 from maglev_env.task import TaskConfig
+from tests.routes import SHORT
 
-SHORT = SimulationConfig(
-    approach_m=10.0, exit_m=10.0, bridge=PaperBridgeParams(side_span_m=10.0, main_span_m=20.0)
-)
 SPEED_RANGE = r"\[1, 200\] km/h"
 
 

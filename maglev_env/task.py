@@ -632,9 +632,8 @@ class SuspensionTask:
         self.prev_action[i] = 0.0
         self.control_steps[i] = 0
         self.max_control_steps[i] = math.ceil(self.engine.n_steps[i] / self.n_sub)
-        # OnlineWeighting.reset of member i alone, without building and checking a mask.
-        self.wk.state[..., i] = 0.0
-        self.wd.state[..., i] = 0.0
+        self.wk.reset_member(i)
+        self.wd.reset_member(i)
         members = np.array([i])
         inp = self.engine.last_reset_inputs  # at t = 0, from the engine's static solve
         assert inp is not None

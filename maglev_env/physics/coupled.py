@@ -271,6 +271,9 @@ class CoupledSystem:
             np.zeros(shapes[group[0]][1:], dtype=bool) for group in NONZERO_GROUPS
         ]
         self.member_nonzero = np.zeros((len(NONZERO_GROUPS), width, width + 1), dtype=np.int64)
+        # How many times set_member gave each member new values: what a cache of matrices
+        # built from a member's constants is keyed by.
+        self.member_revision = np.zeros(self.batch, dtype=np.int64)
         added = None if added_damping_ratio is None else np.asarray(added_damping_ratio, float)
         if added is not None and added.ndim == 1:
             added = np.broadcast_to(added, (b, n))
@@ -330,6 +333,7 @@ class CoupledSystem:
         self.pt[i] = p.T
         self.wm[i] = np.diag(d) - p @ de.T
         self._grow_nonzero(i)
+        self.member_revision[i] += 1
 
     def _grow_nonzero(self, i: int) -> None:
         """Add member ``i``'s non-zero entries to :attr:`member_nonzero`."""

@@ -27,7 +27,7 @@ from .coupled import CoupledState, CoupledSystem, nonzero_lists
 from .params import check_speed_kmh
 from .roughness import RoughnessProfile, generate_profile_arrays
 from .vehicle import VehicleModel, utm01_model, utm01_modes
-from .wind import WindField, WindSpectrum, node_positions, wind_spectrum
+from .wind import WindField, WindSpectrum, node_positions, spectrum_at_nodes
 
 if TYPE_CHECKING:
     from ._kernel import Packed
@@ -143,7 +143,6 @@ class CrossingEngine:
         self.rough_end = self.x_end + self.contact_x.max() + margin
         spacing = cfg.wind.node_spacing_m
         self.wind_nodes = node_positions(self.x_start - spacing, self.x_end + spacing, spacing)
-        self.wind_nodes.setflags(write=False)  # a constant; wind_spectrum checks it once
         self.wind_dt = cfg.wind.time_step_s
         self.projection = (
             None if self.bridge is None else self.bridge.nodal_projection(self.wind_nodes)
@@ -168,8 +167,8 @@ class CrossingEngine:
         self.state = CoupledState(*(np.zeros((b, self.system.n_dof)) for _ in range(3)))
         self._member_ready = np.zeros(b, dtype=bool)
         self._member_constants: list[tuple[float, float] | None] = [None] * b
-        # K at the start of the route (static solve of a reset), by member, with the key it was
-        # built for: the start and so Phi are the same at every reset.
+        # K's LU factors at the start of the route (static solve of a reset), by member, with
+        # the key they were built for: the start and so Phi are the same at every reset.
         self._start_stiffness: list[tuple[tuple, FloatArray, np.ndarray] | None] = [None] * b
         self._start: tuple | None = None  # see _start_inputs
         # The compiled substep loop when numba is installed (MAGLEV_ENV_NO_NUMBA=1 disables);
@@ -243,7 +242,8 @@ class CrossingEngine:
         self.rough_x0, self.rough_dx = self.rough_start, cfg.roughness.dx_m
         self._last_profile = (values, slopes)
 
-        spectrum = wind_spectrum(
+        # The nodes were made (node_positions) and the wind speed checked (validate_member).
+        spectrum = spectrum_at_nodes(
             cfg.wind, wind_speed, self.wind_nodes, duration + self.dt, wind_rng
         )
         self._last_wind = spectrum
@@ -296,10 +296,10 @@ class CrossingEngine:
         phi = inp["phi"][0]
         phi_rate = inp["phi_rate"][0] if "phi_rate" in inp else None
         # CoupledSystem.static_displacement with K's LU factors kept: K depends on the member's
-        # constants and, through the convective rate, on the speed alone (Phi at the start is
-        # fixed). LAPACK's getrf and getrs, as np.linalg.solve's gesv, without its wrapper (a
-        # tenth of a reset's static solve on cold caches).
-        key = (load, wind_speed, None if phi_rate is None else speed)
+        # constants (their revision) and, through the convective rate, on the speed alone (Phi
+        # at the start is fixed). LAPACK's getrf and getrs, as np.linalg.solve's gesv, without
+        # its wrapper (a tenth of a reset's static solve on cold caches).
+        key = (int(self.system.member_revision[i]), None if phi_rate is None else speed)
         kept = self._start_stiffness[i]
         if kept is None or kept[0] != key:
             lu, piv, info = lapack.dgetrf(self.system.stiffness(phi, i, phi_rate))

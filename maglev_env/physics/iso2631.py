@@ -473,3 +473,10 @@ class OnlineWeighting:
                 f"got dtype {m.dtype} and shape {m.shape}"
             )
         self.state[:, :, m] = 0.0
+
+    def reset_member(self, i: int) -> None:
+        """Zero the state of member ``i`` of a one-dimensional batch (``reset`` of one member,
+        without building and checking a mask)."""
+        if len(self.batch_shape) != 1 or not 0 <= i < self.batch_shape[0]:
+            raise ValueError(f"member must be in [0, {self.batch_shape}), got {i!r}")
+        self.state[:, :, i] = 0.0

@@ -161,21 +161,12 @@ def davenport_coherence(
     return np.asarray(np.exp(-decay * n * dx / mean_speed))
 
 
-_CHECKED: list[FloatArray] = []  # the last read-only node array that passed _check_nodes
-
-
 def _check_nodes(x_nodes: ArrayLike) -> FloatArray:
-    # A read-only float64 array that passed before cannot have changed (a crossing engine
-    # passes its own at every reset): its checks are skipped.
-    if _CHECKED and x_nodes is _CHECKED[0] and not _CHECKED[0].flags.writeable:
-        return _CHECKED[0]
     x = np.asarray(x_nodes, dtype=float)
     if x.ndim != 1 or x.size == 0 or not np.isfinite(x).all():
         raise ValueError("x_nodes must be a non-empty 1-D array of finite positions (m)")
     if (x[1:] <= x[:-1]).any():
         raise ValueError("x_nodes must be strictly increasing")
-    if x is x_nodes and not x.flags.writeable and x.base is None:
-        _CHECKED[:] = [x]
     return x
 
 
@@ -588,7 +579,20 @@ def wind_spectrum(
             f"mean_speed must be in [0, {params.max_mean_speed_m_s}] m/s, got {mean_speed!r}"
         )
     _require_positive("duration_s", duration_s)
-    x = _check_nodes(x_nodes)
+    return spectrum_at_nodes(params, mean_speed, _check_nodes(x_nodes), duration_s, rng)
+
+
+def spectrum_at_nodes(
+    params: WindParams,
+    mean_speed: float,
+    x: FloatArray,
+    duration_s: float,
+    rng: np.random.Generator,
+) -> WindSpectrum:
+    """:func:`wind_spectrum` for arguments already checked: ``x`` a float64 vector of
+    increasing finite node positions, ``mean_speed`` and ``duration_s`` in range (a crossing
+    engine's own nodes at every reset: their checks are four numpy calls, some 20 us of a
+    reset)."""
     n_nodes = x.size
     oversampling = params.time_oversampling
     n_steps = _time_steps(params, duration_s)

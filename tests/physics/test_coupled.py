@@ -9,6 +9,7 @@ shapes, parameters); it never touches the stepper's matrices.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -599,6 +600,19 @@ def test_every_reset_starts_in_its_own_static_equilibrium(convective: bool) -> N
             engine.state.u[i], solved, rtol=1e-12, atol=1e-14 * np.abs(solved).max()
         )
         assert np.abs(k @ engine.state.u[i] - force).max() <= 1e-9 * np.abs(force).max()
+    # New constants given directly (not through a reset) must not leave the old K in use.
+    vehicle = engine.vehicle_model(0.5)
+    stiffer = dataclasses.replace(vehicle, stiffness=2.0 * vehicle.stiffness)
+    engine.system.set_member(1, stiffer, engine._bridge_wind_maps(10.0)[0])
+    engine._member_constants[1] = (0.5, 10.0)  # as if the reset had set them
+    engine.reset_member(1, 100.0, 10.0, 0.5, rng)
+    inp = engine.last_reset_inputs
+    assert inp is not None
+    phi_rate = inp["phi_rate"][0] if convective else None
+    k = engine.system.stiffness(inp["phi"][0], 1, phi_rate)
+    solved = np.linalg.solve(k, engine.force(inp, np.array([1]))[0])
+    scale = np.abs(solved).max()
+    np.testing.assert_allclose(engine.state.u[1], solved, rtol=1e-12, atol=1e-14 * scale)
 
 
 @pytest.mark.parametrize(("on_bridge", "convective"), [(True, False), (True, True), (False, False)])

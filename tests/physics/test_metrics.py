@@ -214,6 +214,24 @@ def test_online_weighting_reset_mask_restarts_masked_members() -> None:
     assert not np.any(online.state)
 
 
+def test_online_weighting_reset_member_is_reset_of_that_member() -> None:
+    rng = np.random.default_rng(6)
+    x = rng.standard_normal((300, 3))
+    by_mask, by_index = OnlineWeighting("Wd", 100.0, (3,)), OnlineWeighting("Wd", 100.0, (3,))
+    for xi in x[:150]:
+        by_mask.step(xi)
+        by_index.step(xi)
+    by_mask.reset(np.array([False, False, True]))
+    by_index.reset_member(2)
+    np.testing.assert_array_equal(by_index.state, by_mask.state)
+    assert np.any(by_index.state[..., :2]) and not np.any(by_index.state[..., 2])
+    for i in (3, -1):
+        with pytest.raises(ValueError, match="member must be in"):
+            by_index.reset_member(i)
+    with pytest.raises(ValueError, match="member must be in"):
+        OnlineWeighting("Wk", 100.0, (2, 2)).reset_member(0)
+
+
 def test_online_weighting_copies_and_pickles() -> None:
     rng = np.random.default_rng(5)
     x = rng.standard_normal((300, 2))

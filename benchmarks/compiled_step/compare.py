@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import ctypes
 import os
+import platform
 import subprocess
 import sys
 import tempfile
@@ -112,6 +113,7 @@ PARTS = (
     "state update",
 )
 MX = 32  # step.c's largest dimension
+X86_64 = platform.machine() in ("x86_64", "AMD64")
 
 
 class Args(ctypes.Structure):
@@ -125,8 +127,10 @@ class Args(ctypes.Structure):
 
 
 def build(cc: str, lanes: int, out: Path, profile: bool) -> ctypes.CDLL:
-    flags = ["-O3", "-march=native", "-mprefer-vector-width=512", "-ffp-contract=off"]
-    flags += ["-fno-math-errno", "-shared", "-fPIC", f"-DLANES={lanes}"]
+    flags = ["-O3", "-march=native", "-ffp-contract=off", "-fno-math-errno"]
+    flags += ["-shared", "-fPIC", f"-DLANES={lanes}"]
+    if X86_64:  # full-width AVX-512 where the processor has it (gcc prefers 256 bits)
+        flags.append("-mprefer-vector-width=512")
     if profile:
         flags.append("-DPROFILE")
     subprocess.run([cc, *flags, str(HERE / "step.c"), "-o", str(out), "-lm"], check=True)
@@ -187,10 +191,10 @@ def main() -> int:
         raise SystemExit(f"--members must be a positive multiple of --lanes ({opts.lanes})")
     env = gym.make_vec("MaglevBridge-v0", num_envs=opts.members)
     env.reset(seed=0)
-    zero = np.zeros((opts.members, *env.single_action_space.shape), np.float32)
+    zero = np.zeros(env.action_space.shape or (), np.float32)
     for _ in range(opts.warmup):
         env.step(zero)
-    task = env.unwrapped.task
+    task = env.unwrapped.task  # type: ignore[attr-defined]
     packed, scratch, _ = task._kernel_static
     physics = packed.arguments(task, scratch)[: _kernel.N_PHYSICS]
 
@@ -231,7 +235,7 @@ def main() -> int:
         nb, c = min(numba_s) * scale, min(c_s) * scale
         print(f"us per member and substep: numba {nb:.3f}, C ({opts.lanes} lanes) {c:.3f}")
         print(f"C is {nb / c:.2f} x numba")
-        if sys.platform == "linux" and os.uname().machine == "x86_64":
+        if X86_64:
             prof = build(opts.cc, opts.lanes, Path(tmp) / "step_profile.so", profile=True)
             ticks = (ctypes.c_ulonglong * 16).in_dll(prof, "T")
             for _ in range(opts.rounds):

@@ -30,6 +30,7 @@ import maglev_env  # noqa: F401  (registers the environments)
 from maglev_env.physics import _kernel
 
 HERE = Path(__file__).resolve().parent
+# The fields of step.c's Args, in its order (ctypes lays the structure out from these lists).
 INTS = [
     "n_sub",
     "B",

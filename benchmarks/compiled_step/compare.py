@@ -2,9 +2,11 @@
 
 Builds ``step.c`` (beside this file) with the system's C compiler, steps a copy of a
 ``MaglevBridge-v0`` vector env's members with it and with ``_kernel.control_step`` (numba's
-structure-of-arrays step), checks that the two agree to the bit, and prints the CPU time per
-member and substep of each (best of ``--rounds`` calls, alternated in one process), then the
-share of each part of the C step (a second build with ``-DPROFILE``, x86-64).
+structure-of-arrays step), checks that the two agree to the bit, and prints the wall time per
+member and substep of each on one thread (best of ``--rounds`` calls, alternated in one
+process), then the share of each part of the C step (a second build with ``-DPROFILE``,
+x86-64). The scenario is the environment's default (neither the irregularity rate nor the
+convective rate in the EMS), which is all that the check covers.
 
     OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 python benchmarks/compiled_step/compare.py
 
@@ -109,7 +111,7 @@ PARTS = (
     "y, z, C G y, vehicle right-hand side",
     "bridge right-hand side",
     "Wm Psi, Phi^T Wm Psi",
-    "6 x 6 solve",
+    "n x n solve of the bridge block",
     "Phi x, vehicle back-substitution",
     "state update",
 )
@@ -168,13 +170,27 @@ def pack(field, n_sub: int, arrays: dict[str, np.ndarray]) -> tuple[Args, list[n
     args.coef[:] = [float(c) for c in field("coef")]
     for name in DOUBLES:
         setattr(args, name, float(field(name)))
+    n, npr, nv = sizes["n"], sizes["npr"], nv
+    rows = {  # the index tables' shapes that step.c's strides assume
+        "mode_rows": (n, npr),
+        "row_modes": (npr, n),
+        "e_nz": (npr, nv + 1),
+        "et_nz": (nv, npr + 1),
+    }
     kept = []
     for name in CONST_ARRAYS + STATE + INT_ARRAYS:
         value = arrays[name] if name in arrays else field(FIELD.get(name, name))
         value = np.ascontiguousarray(value)
+        if name in rows and value.shape != rows[name]:
+            raise SystemExit(f"{name}: shape {value.shape}, step.c expects {rows[name]}")
+        integer = name in INT_ARRAYS
+        if value.dtype != (np.int64 if integer else np.float64):
+            raise SystemExit(f"{name}: dtype {value.dtype}, step.c reads int64 or float64")
         kept.append(value)  # the pointers below are into these
-        kind = ctypes.c_int64 if value.dtype == np.int64 else ctypes.c_double
+        kind = ctypes.c_int64 if integer else ctypes.c_double
         setattr(args, name, value.ctypes.data_as(ctypes.POINTER(kind)))
+    if member_nz.shape[1] < max(nv, npr):
+        raise SystemExit(f"member_nz: {member_nz.shape[1]} rows, fewer than nv or npr")
     return args, kept
 
 
@@ -188,8 +204,11 @@ def main() -> int:
     opts = parser.parse_args()
     if not _kernel.AVAILABLE:
         raise SystemExit("numba is not installed: pip install -e '.[fast]'")
-    if opts.members <= 0 or opts.members % opts.lanes:
-        raise SystemExit(f"--members must be a positive multiple of --lanes ({opts.lanes})")
+    if opts.members < _kernel.SOA_MIN_MEMBERS or opts.members % opts.lanes:
+        raise SystemExit(
+            f"--members must be a multiple of --lanes ({opts.lanes}) and at least "
+            f"{_kernel.SOA_MIN_MEMBERS} (fewer take numba's scalar loop)"
+        )
     env = gym.make_vec("MaglevBridge-v0", num_envs=opts.members)
     env.reset(seed=0)
     zero = np.zeros(env.action_space.shape or (), np.float32)
@@ -217,7 +236,8 @@ def main() -> int:
         lib = build(opts.cc, opts.lanes, Path(tmp) / "step.so", profile=False)
         args, _kept = pack(field, n_sub, mine)
         lib.advance(ctypes.byref(args))
-        differ = [k for k in MUTATED if not np.array_equal(mine[k], reference[k])]
+        # Bit for bit, not by value: -0.0 and 0.0 differ here.
+        differ = [k for k in MUTATED if mine[k].tobytes() != reference[k].tobytes()]
         on_bridge = float(np.mean(np.any(reference["out_phi"] != 0.0, axis=(1, 2))))
         print(f"{opts.members} members, {n_sub} substeps, {on_bridge:.0%} on the bridge")
         print("C and numba equal to the bit:", "yes" if not differ else f"NO ({differ})")

@@ -4,12 +4,14 @@
    system's C compiler, checks that it gives numba's results to the bit on a vector env's state and
    times the two. The arithmetic is _advance_soa's, operation for operation and in the same order
    (no contraction into fused multiply-adds: -ffp-contract=off), with the lanes of a block a
-   compile-time constant (LANES) and every array declared free of aliases, which numba cannot
-   express; the member constants are read in place, a block's lanes being contiguous in their
-   (..., B) storage. Limits of the prototype: the direct n x n branch only (n < npr), at most MX
-   degrees of freedom, primary elements and modes, a batch that is a multiple of LANES, one thread
-   (the scratch is static). With -DPROFILE the time-stamp counter is summed per part of the step
-   into T[] (x86-64 only). */
+   compile-time constant (LANES) and the operands of the sums declared restrict (free of
+   aliases), which numba cannot express; the member constants are read in place, a block's lanes
+   being contiguous in their (..., B) storage, where numba gathers them into the block.
+   Limits of the prototype: the direct n x n branch only (n < npr); at least one substep; at most
+   MX degrees of freedom, primary elements and modes; a batch that is a multiple of LANES; finite
+   states (fmin and fmax drop a NaN where numba's min and max keep it); one thread (the scratch
+   is static). With -DPROFILE the time-stamp counter is summed per part of the step into T[]
+   (x86-64 only). */
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
@@ -105,6 +107,8 @@ void advance(const Args *A) {
       psitb[MX][MX][L], wphi_t[MX][MX][L], s[MX][MX][L], irr[MX][L], rate[MX][L], sv[MX][L],
       svl[MX][L], gy[MX][L], ctl[MX][L], tmp[MX][L], phix[MX][L], fa[4][L], rhs_g[MX][L];
   static I wm_psi_nz[MX][MX][MX + 1], s_nz[MX][MX][MX + 1];
+  if (!A->use_conv) /* the gap rate reads Phi_t, zero without the convective rate */
+    for (I k = 0; k < npr; k++) for (I i = 0; i < n; i++) memset(phr[k][i], 0, sizeof phr[k][i]);
   double(*psi)[MX][L] = A->use_conv ? psib : phi;
   double(*psi_t)[MX][L] = A->use_conv ? psitb : phi_t;
   /* index lists of Wm Psi and Phi^T Wm Psi, as in _advance_soa */

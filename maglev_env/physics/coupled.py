@@ -46,13 +46,14 @@ x_g = y_l - Lambda^-1 Phi^T Wm s, and the vehicle x_v = A_vv^-1 rhs_v + A_vv^-1 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy.linalg import lapack
 
-from ..arrays import FloatArray
+from ..arrays import FloatArray, IndexArray
 from .bridge import ModalBridge
 from .newmark import NewmarkCoefficients
 from .vehicle import VehicleModel
@@ -274,6 +275,8 @@ class CoupledSystem:
         # How many times set_member gave each member new values: what a cache of matrices
         # built from a member's constants is keyed by.
         self.member_revision = np.zeros(self.batch, dtype=np.int64)
+        # K's LU factors kept by static_displacement(reuse=...): member -> (key, lu, piv).
+        self._factors: dict[int, tuple[tuple[int, Hashable], FloatArray, IndexArray]] = {}
         added = None if added_damping_ratio is None else np.asarray(added_damping_ratio, float)
         if added is not None and added.ndim == 1:
             added = np.broadcast_to(added, (b, n))
@@ -457,12 +460,34 @@ class CoupledSystem:
         return state
 
     def static_displacement(
-        self, phi: FloatArray, force: FloatArray, member: int, phi_rate: FloatArray | None = None
+        self,
+        phi: FloatArray,
+        force: FloatArray,
+        member: int,
+        phi_rate: FloatArray | None = None,
+        reuse: Hashable | None = None,
     ) -> FloatArray:
         """Solution of K X = F for one member (phi (2nc, n), force (n_dof,), K as
-        :meth:`matrices` with ``phi_rate``)."""
-        k = self.stiffness(phi, member, phi_rate)
-        return np.asarray(np.linalg.solve(k, force), dtype=np.float64)
+        :meth:`matrices` with ``phi_rate``), by LAPACK's getrf and getrs (gesv's two halves,
+        as ``np.linalg.solve``, without its wrapper).
+
+        ``reuse``: a key that stands for this ``phi`` and ``phi_rate`` (a caller that solves at
+        the same place again, as a reset at the route's start). K's LU factors are then kept
+        for the member under that key and its :attr:`member_revision`, so that new constants
+        from :meth:`set_member` refactor K; ``None`` factors K afresh.
+        """
+        key = (int(self.member_revision[member]), reuse)
+        kept = self._factors.get(member) if reuse is not None else None
+        if kept is not None and kept[0] == key:
+            lu, piv = kept[1], kept[2]
+        else:
+            lu, piv, info = lapack.dgetrf(self.stiffness(phi, member, phi_rate))
+            if info != 0:
+                raise np.linalg.LinAlgError(f"the stiffness of member {member} is singular")
+            if reuse is not None:
+                self._factors[member] = (key, lu, piv)
+        x, _ = lapack.dgetrs(lu, piv, force)
+        return np.asarray(x, dtype=np.float64)
 
     def stiffness(
         self, phi: FloatArray, member: int = 0, phi_rate: FloatArray | None = None

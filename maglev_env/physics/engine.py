@@ -18,7 +18,6 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.linalg import lapack
 
 from ..arrays import FloatArray, IndexArray
 from .aero import VehicleAerodynamics, aerodynamic_damping_ratios, bridge_modal_wind_forces
@@ -167,9 +166,6 @@ class CrossingEngine:
         self.state = CoupledState(*(np.zeros((b, self.system.n_dof)) for _ in range(3)))
         self._member_ready = np.zeros(b, dtype=bool)
         self._member_constants: list[tuple[float, float] | None] = [None] * b
-        # K's LU factors at the start of the route (static solve of a reset), by member, with
-        # the key they were built for: the start and so Phi are the same at every reset.
-        self._start_stiffness: list[tuple[tuple, FloatArray, np.ndarray] | None] = [None] * b
         self._start: tuple | None = None  # see _start_inputs
         # The compiled substep loop when numba is installed (MAGLEV_ENV_NO_NUMBA=1 disables);
         # numba itself is imported on the first compiled step.
@@ -295,18 +291,10 @@ class CrossingEngine:
         force = self.force(inp, members)
         phi = inp["phi"][0]
         phi_rate = inp["phi_rate"][0] if "phi_rate" in inp else None
-        # CoupledSystem.static_displacement with K's LU factors kept: K depends on the member's
-        # constants (their revision) and, through the convective rate, on the speed alone (Phi
-        # at the start is fixed). LAPACK's getrf and getrs, as np.linalg.solve's gesv, without
-        # its wrapper (a tenth of a reset's static solve on cold caches).
-        key = (int(self.system.member_revision[i]), None if phi_rate is None else speed)
-        kept = self._start_stiffness[i]
-        if kept is None or kept[0] != key:
-            lu, piv, info = lapack.dgetrf(self.system.stiffness(phi, i, phi_rate))
-            if info != 0:
-                raise np.linalg.LinAlgError("the stiffness at the route's start is singular")
-            kept = self._start_stiffness[i] = (key, lu, piv)
-        u0, _ = lapack.dgetrs(kept[1], kept[2], force[0])
+        # K's LU factors kept between resets: Phi at the start is fixed, so K changes only with
+        # the member's constants and, through the convective rate, the speed.
+        start = ("start", None if phi_rate is None else speed)
+        u0 = self.system.static_displacement(phi, force[0], i, phi_rate, reuse=start)
         self.state.u[i] = u0
         self.state.v[i] = 0.0
         self.state.a[i] = 0.0

@@ -566,6 +566,45 @@ def test_member_constants_are_views_into_one_buffer() -> None:
     assert clone.member_buffer[0] == 1.0 and system.kp[0, 0] != 1.0
 
 
+def test_static_displacement_refactors_k_when_its_key_or_the_member_changes(
+    bridge: ModalBridge,
+) -> None:
+    # Kept LU factors must serve only the place (reuse key) and constants they were made for.
+    model = utm01_model(VehicleParams())
+    system = CoupledSystem(model, bridge, DT, batch_size=2)
+    rng = np.random.default_rng(SEED)
+    force = rng.normal(0.0, 1e4, system.n_dof)
+
+    def solved(phi: FloatArray, member: int) -> FloatArray:
+        return np.linalg.solve(system.stiffness(phi, member), force)
+
+    phi_a = system.contact_shapes(np.array([60.0]))[0]
+    phi_b = system.contact_shapes(np.array([200.0]))[0]
+    for reuse in (None, "a"):
+        np.testing.assert_allclose(
+            system.static_displacement(phi_a, force, 0, reuse=reuse), solved(phi_a, 0), rtol=1e-9
+        )
+    # Same key, same place: the kept factors give the same bits as a fresh factorisation.
+    again = system.static_displacement(phi_a, force, 0, reuse="a")
+    assert again.tobytes() == system.static_displacement(phi_a, force, 0).tobytes()
+    # Another key, another place: K is factored again.
+    np.testing.assert_allclose(
+        system.static_displacement(phi_b, force, 0, reuse="b"), solved(phi_b, 0), rtol=1e-9
+    )
+    # New constants for the member under the same key: K is factored again; the other
+    # member keeps its own factors.
+    system.static_displacement(phi_a, force, 1, reuse="a")
+    stiffer = dataclasses.replace(model, stiffness=2.0 * model.stiffness)
+    system.set_member(0, stiffer)
+    np.testing.assert_allclose(
+        system.static_displacement(phi_b, force, 0, reuse="b"), solved(phi_b, 0), rtol=1e-9
+    )
+    assert not np.allclose(solved(phi_b, 0), solved(phi_b, 1))
+    np.testing.assert_allclose(
+        system.static_displacement(phi_a, force, 1, reuse="a"), solved(phi_a, 1), rtol=1e-9
+    )
+
+
 @pytest.mark.parametrize("convective", [False, True])
 def test_every_reset_starts_in_its_own_static_equilibrium(convective: bool) -> None:
     # The engine keeps K of the route's start between resets, by member; each reset, after a

@@ -71,7 +71,7 @@ class MaglevSB3VecEnv(VecEnv):
         self.render_mode = None
         super().__init__(num_envs, obs_space, act_space)
         self.max_episode_steps = max_episode_steps
-        self.env_kwargs = dict(kwargs, on_bridge=on_bridge)
+        self.env_kwargs: dict[str, Any] = dict(kwargs, on_bridge=on_bridge)
         self.base_name = base
         self.rngs: list[np.random.Generator | None] = [None] * num_envs
         self._steps = np.zeros(num_envs, dtype=np.int64)

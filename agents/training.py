@@ -600,7 +600,10 @@ def _learn_stages(
     Each stage's vehicles are new (seeded as the run's), its normaliser continues the
     statistics of the one before, and the step count runs on (``reset_num_timesteps=False``).
     """
-    plan = [*cfg["stages"], {"timesteps": cfg["total_timesteps"], "env_kwargs": None}]
+    plan: list[dict[str, Any]] = [
+        *cfg["stages"],
+        {"timesteps": cfg["total_timesteps"], "env_kwargs": None},
+    ]
     current, done = venv, 0
     try:
         for i, stage in enumerate(plan):

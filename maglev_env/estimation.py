@@ -71,7 +71,7 @@ import numpy as np
 import scipy.linalg
 from scipy.signal import cont2discrete
 
-from .arrays import FloatArray
+from .arrays import FloatArray, IndexArray
 from .physics.aero import VehicleAerodynamics
 from .physics.roughness import FRAGuidewayPSD
 from .physics.vehicle import BOGIE0, HEAVE, PITCH, ROLL, SWAY, YAW, utm01_model
@@ -426,12 +426,12 @@ class StateEstimator:
     def size(self) -> int:
         return int(self._cols.size)
 
-    def reset(self, members: FloatArray) -> None:
+    def reset(self, members: IndexArray) -> None:
         """Start the filter of ``members`` afresh: a zero prior, so that the first update (with
         the zero previous action of an episode start) takes the measurement alone."""
         self.state[members] = 0.0
 
-    def update(self, frames: FloatArray, members: FloatArray | None = None) -> FloatArray:
+    def update(self, frames: FloatArray, members: IndexArray | None = None) -> FloatArray:
         """Advance the filters of ``members`` (default all) with their new sensor frames
         (scaled, as the task returns them); returns the scaled estimate channels."""
         rows = slice(None) if members is None else members

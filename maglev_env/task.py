@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from .arrays import BoolArray, FloatArray
+from .arrays import BoolArray, FloatArray, IndexArray
 from .physics.bridge import ModalBridge
 from .physics.engine import CrossingEngine, validate_member
 from .physics.metrics import OnlineWeighting
@@ -456,7 +456,7 @@ class SuspensionTask:
     def _groups(self) -> list[tuple[str, int, float, float, float, bool]]:
         return observation_groups(self.config, self.engine.system.n_bridge, self.nominal_gap)
 
-    def _source_plan(self) -> FloatArray:
+    def _source_plan(self) -> IndexArray:
         """Columns of the concatenated sources in _frames that make up one frame."""
         cfg = self.config
         nc2 = 2 * self.nc
@@ -552,7 +552,7 @@ class SuspensionTask:
         high = np.concatenate([self._high / self._scale, self._extra_high])
         return np.tile(low, reps), np.tile(high, reps)
 
-    def _with_estimate(self, obs: FloatArray, members: FloatArray | None = None) -> FloatArray:
+    def _with_estimate(self, obs: FloatArray, members: IndexArray | None = None) -> FloatArray:
         """``obs`` (sensor frames of ``members``, default all) with the estimate channels."""
         if self.estimator is None:
             return obs
@@ -788,12 +788,12 @@ class SuspensionTask:
 
     def _frames(
         self,
-        members: FloatArray,
+        members: IndexArray,
         inp: dict[str, FloatArray],
         mean_acc: FloatArray,
         rng: np.random.Generator | None,
         rngs: list[np.random.Generator] | None = None,
-        active: FloatArray | None = None,
+        active: BoolArray | None = None,
     ) -> FloatArray:
         """One observation frame per member in ``members`` (no history)."""
         engine = self.engine

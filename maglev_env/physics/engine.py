@@ -353,12 +353,12 @@ class CrossingEngine:
     # -- inputs -----------------------------------------------------------------------------------
 
     def position(
-        self, members: FloatArray | None = None, t: FloatArray | None = None
+        self, members: IndexArray | None = None, t: FloatArray | None = None
     ) -> FloatArray:
         """Vehicle-centre position x (m) of ``members`` at their times ``t`` (default: now)."""
         if members is None:
             return self.x_start + self.speed * self.t
-        return self.x_start + self.speed[members] * t
+        return self.x_start + self.speed[members] * (self.t[members] if t is None else t)
 
     def inputs(self, members: IndexArray, t: FloatArray) -> dict[str, FloatArray]:
         """Exogenous inputs for members ``members`` at their own times ``t`` (same shape (k,)).
@@ -615,7 +615,7 @@ class CrossingEngine:
         return {key: rec[name] for key, name in names.items()}
 
     def gap_signals(
-        self, inp: dict[str, FloatArray], members: FloatArray | None = None
+        self, inp: dict[str, FloatArray], members: IndexArray | None = None
     ) -> tuple[FloatArray, FloatArray]:
         """Gap deviation and gap rate per primary element (rows of ``inp``; default all
         members): guideway motion + irregularity - magnet motion, (k, 2nc) in m and m/s.

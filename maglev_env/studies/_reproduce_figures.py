@@ -206,7 +206,8 @@ def _fig12(data: StudyData, out: Path) -> str:
     for k, (surface, wind) in enumerate(panels):
         ax = axes[k // 2, k % 2]
         h = data.histories[(surface, wind, g.focus_speed_kmh)]
-        t, az, on = h["t"], h["az"], h["on"]
+        # The history's float dict carries the on-deck flag as a bool array.
+        t, az, on = h["t"], h["az"], np.asarray(h["on"], dtype=bool)
         ax.plot(t, az, lw=0.5)
         ax.axvspan(t[on][0], t[on][-1], color="orange", alpha=0.08, label="over the deck span")
         sec = az[on]

@@ -93,7 +93,7 @@ def run_members(
     env_kwargs: dict[str, Any] | None = None,
     stop_on_termination: bool = True,
 ) -> list[list[RunResult]]:
-    """One crossing per (controller, seed); returns results[controller][seed].
+    """One crossing per (controller, seed); returns ``results[controller][seed]``.
 
     With ``stop_on_termination=False`` a run goes on past a gap termination to the end of the
     route (the physics does not stop at the band): the reference for a passive vehicle that

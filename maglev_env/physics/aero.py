@@ -25,7 +25,7 @@ Theodorsen's function C(k) = F + iG, k = K / 2 (Scanlan convention): H1* = -2 pi
 A2* = -(pi / (8 K)) (1 - F - 4 G / K), quasi-steady P1* = -2 C_D / K.
 
 Vehicle (quasi-steady, Eq. 8-9): V_R^2 = (U + u)^2 + V^2, yaw angle beta = atan((U + u) / V),
-[side, lift, roll, yaw] = 1/2 rho V_R^2 A [C_S, C_L, -H C_RM, H C_YM](beta), signs as in
+``[side, lift, roll, yaw] = 1/2 rho V_R^2 A [C_S, C_L, -H C_RM, H C_YM](beta)``, signs as in
 :class:`~maglev_env.physics.params.VehicleAeroParams`.
 """
 

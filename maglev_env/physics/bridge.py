@@ -1,7 +1,7 @@
 """Modal model of the guideway bridge (Kwon et al. 2008, Eq. 1-2).
 
 The deck displacements are sums of mass-normalised modes (Eq. 1),
-[y_g, z_g, theta_g](x, t) = sum_i [phi_y_i(x), phi_z_i(x), phi_t_i(x)] q_i(t), with
+``[y_g, z_g, theta_g](x, t) = sum_i [phi_y_i(x), phi_z_i(x), phi_t_i(x)] q_i(t)``, with
 T = 1/2 sum q_i'^2, V = 1/2 sum w_i^2 q_i^2, D = 1/2 sum 2 zeta_i w_i q_i'^2 (Eq. 2).
 "Mass-normalised" means int (m phi_z^2 + m phi_y^2 + I_m phi_t^2) dx = 1, so shapes are in
 m/sqrt(kg) (rad/sqrt(kg m^2) for torsion) and q_i in sqrt(kg) m.

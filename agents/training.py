@@ -193,11 +193,12 @@ def make_vec_env(
 
 
 def set_threads(n: int) -> dict[str, int | None]:
-    """Use ``n`` threads in torch and numba; returns the counts in effect.
+    """Use ``n`` threads in torch and in the compiled physics step; returns the counts in effect.
 
     torch's inter-op count can be set once per process only, before any parallel work: a later
-    call keeps the count in effect. numba's count is bounded by ``NUMBA_NUM_THREADS`` (the
-    pool size fixed at import); None when numba is not installed.
+    call keeps the count in effect. The physics' count (:func:`maglev_env.set_num_threads`) is
+    bounded by ``NUMBA_NUM_THREADS``; None when numba is not installed. With ``n`` = 1 numba's
+    thread pool is never started.
     """
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ValueError(f"threads must be an integer >= 1, got {n!r}")
@@ -211,13 +212,10 @@ def set_threads(n: int) -> dict[str, int | None]:
         "torch_interop": torch.get_num_interop_threads(),
         "numba": None,
     }
-    try:
-        import numba
-    except ImportError:
-        return counts
-    pool = int(getattr(numba.config, "NUMBA_NUM_THREADS", 1))
-    numba.set_num_threads(min(n, pool))
-    counts["numba"] = int(numba.get_num_threads())
+    from maglev_env.physics import _kernel
+
+    if _kernel.AVAILABLE:
+        counts["numba"] = _kernel.set_num_threads(n)
     return counts
 
 

@@ -10,8 +10,9 @@ estimate) and ``maglev_env.control`` the classical controllers, the residual bas
 shield, all free of gymnasium too; ``maglev_env.envs`` the Gymnasium environments (registered
 on import: ``MaglevBridge-v1``, ``MaglevGround-v1`` and their first versions, ``-v0``);
 ``maglev_env.studies`` the paper's reproduction and the speed bench; ``maglev_env.cli`` the
-command line. The simulator's modules are also importable under their earlier names
-(``maglev_env.simulate``, ``maglev_env.params``, ...).
+command line. The compiled step runs on one thread unless :func:`set_num_threads` (or the
+``MAGLEV_ENV_THREADS`` environment variable) asks for more. The simulator's modules are also
+importable under their earlier names (``maglev_env.simulate``, ``maglev_env.params``, ...).
 """
 
 import sys as _sys
@@ -24,6 +25,7 @@ from .envs import (
     MaglevGroundEnv,
     register_envs,
 )
+from .physics._kernel import get_num_threads, set_num_threads
 from .physics.bridge import BridgeFileError, ModalBridge, paper_bridge
 from .physics.params import (
     UTM01,
@@ -82,6 +84,8 @@ __all__ = [
     "VehicleAeroParams",
     "VehicleParams",
     "__version__",
+    "get_num_threads",
     "paper_bridge",
+    "set_num_threads",
     "simulate",
 ]

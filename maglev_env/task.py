@@ -757,13 +757,15 @@ class SuspensionTask:
         out = kept if self.reuse_outputs else packed.outputs()
         if action.dtype != np.float64 or not action.flags.c_contiguous:
             action = np.ascontiguousarray(action, dtype=np.float64)
-        kernel.task_step_packed(
-            self.n_sub,
-            kernel.chunks_for(self.batch),  # each call: numba's thread count may change
-            action,
-            *packed.arguments(self, scratch),
-            *out.values(),
-        )
+        chunks = kernel.chunks_for(self.batch)  # each call: the thread count may change
+        if chunks > 1:
+            kernel.task_step_threads(
+                self.n_sub, chunks, action, *packed.arguments(self, scratch), *out.values()
+            )
+        else:  # a call graph without parallel code: numba's threads are never started
+            kernel.task_step_packed(
+                self.n_sub, action, *packed.arguments(self, scratch), *out.values()
+            )
         self.prev_action = out["action_out"]
         t = out["terms"]  # column slices: half the time of iterating over t.T
         terms = {_COMFORT: t[:, 0], _GAP: t[:, 1], _EFFORT: t[:, 2], _TERMINATION: t[:, 3]}

@@ -51,7 +51,8 @@ from .coupled import NONZERO_GROUPS
 try:  # pragma: no cover - depends on the installation
     if os.environ.get("MAGLEV_ENV_NO_NUMBA"):
         raise ImportError("disabled by MAGLEV_ENV_NO_NUMBA")
-    from numba import from_dtype, get_num_threads, njit, prange, types
+    import numba
+    from numba import from_dtype, njit, prange, types
     from numba.core.errors import TypingError
     from numba.extending import overload
 
@@ -66,14 +67,55 @@ except ImportError:  # pragma: no cover
 
         return wrap
 
-    def get_num_threads() -> int:  # type: ignore[misc]
-        return 1
+
+# -- threads --------------------------------------------------------------------------------------
+#
+# The compiled step runs on one thread unless asked for more (set_num_threads, or the
+# MAGLEV_ENV_THREADS environment variable read at import). Until then no parallel function is
+# called or loaded, so numba never starts its thread pool: with its OpenMP layer the pool's
+# idle threads spin, and two trainings side by side on two cores ran 9 to 17 times slower
+# (docs/performance.md, "Threads").
+
+THREADS_VARIABLE = "MAGLEV_ENV_THREADS"
 
 
-# Batches at least this large run on numba's threads (control_step_parallel, NUMBA_NUM_THREADS
-# of them). Smaller ones stay serial: their parallel regions are short (8 members: ~60 us), and
-# on a busy machine (two trainings on two cores) a region waits for a descheduled thread, which
-# made such steps an order of magnitude slower.
+def _checked_threads(n: object, name: str) -> int:
+    if isinstance(n, str):
+        try:
+            n = int(n.strip())
+        except ValueError:
+            raise ValueError(f"{name} must be an integer >= 1, got {n!r}") from None
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {n!r}")
+    return int(n)
+
+
+_threads = _checked_threads(os.environ.get(THREADS_VARIABLE, "1"), THREADS_VARIABLE)
+
+
+def set_num_threads(n: int) -> int:
+    """Step batches of PARALLEL_MIN_BATCH members or more on ``n`` threads (1: serial, the
+    default); returns the count in effect, which numba's pool size (``NUMBA_NUM_THREADS``, all
+    cores by default) bounds, and which is 1 without numba. The results are the same to the
+    bit whatever the count. Only a count above 1 starts numba's thread pool."""
+    global _threads
+    n = _checked_threads(n, "threads")
+    if n > 1 and AVAILABLE:
+        n = min(n, int(getattr(numba.config, "NUMBA_NUM_THREADS", 1)))  # the pool size
+        numba.set_num_threads(n)  # numba's count is per calling thread: set where it runs
+    _threads = n if AVAILABLE else 1
+    return _threads
+
+
+def get_num_threads() -> int:
+    """Threads the compiled step uses for a large batch (see :func:`set_num_threads`)."""
+    return _threads if AVAILABLE else 1
+
+
+# Batches at least this large run on the threads asked for (control_step_parallel). Smaller ones
+# stay serial: their parallel regions are short (8 members: ~60 us), and on a busy machine (two
+# trainings on two cores) a region waits for a descheduled thread, which made such steps an
+# order of magnitude slower.
 PARALLEL_MIN_BATCH = 64
 
 
@@ -83,12 +125,9 @@ def chunks_for(batch: int) -> int:
     chunks (no balancing), and larger chunks run wider blocks of the structure-of-arrays step:
     at 256 members on two threads, 2 / 4 / 8 chunks took 2.21 / 2.41 / 2.65 us per member and
     control step, at 64 members 2.66 / 3.74 / 5.19 (one thread: 4.2 and 4.0)."""
-    if batch < PARALLEL_MIN_BATCH:  # first: get_num_threads costs some 0.6 us a call
+    if batch < PARALLEL_MIN_BATCH or _threads < 2:
         return 1
-    threads = get_num_threads()
-    if threads < 2:
-        return 1
-    return min(batch, threads)
+    return min(batch, _threads)
 
 
 # -- the layout of the kernels' arguments ---------------------------------------------------------
@@ -1598,13 +1637,9 @@ def _task_parallel(n_chunks, n_sub, pk):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def task_step_packed(n_sub, n_chunks, action_in, *pk):  # pragma: no cover - compiled
-    """A whole SuspensionTask.step in one call (TASK arguments): clip the actions
-    ``action_in``, scale them to forces on the primary elements, the substeps of
-    :func:`control_step`, then :func:`_task_post`. ``action_out`` receives the clipped
-    actions. ``n_chunks > 1`` runs the substeps on numba's threads (bit-identical).
-    """
-    physics = pk[:N_PHYSICS]
+def _task_actions(action_in, pk):  # pragma: no cover - compiled
+    """The start of a task step: the clipped actions ``action_in`` into ``action_out``, as
+    forces on the primary elements into ``control``; the vehicle velocities before the step."""
     control, action_out = unpack(pk, "control"), unpack(pk, "action_out")
     force_limit, v_start, v = unpack(pk, "force_limit"), unpack(pk, "v_start"), unpack(pk, "v")
     b, npr = control.shape
@@ -1621,11 +1656,26 @@ def task_step_packed(n_sub, n_chunks, action_in, *pk):  # pragma: no cover - com
             control[i, j] = x * force_limit
         for j in range(nv):
             v_start[i, j] = v[i, n + j]
-    if n_chunks > 1:  # members in chunks on numba's threads (see PARALLEL_MIN_BATCH)
-        _task_parallel(n_chunks, n_sub, pk)
-    else:
-        _advance(0, b, n_sub, physics)
-        _task_post(pk, 0, b)
+
+
+@njit(cache=True)
+def task_step_packed(n_sub, action_in, *pk):  # pragma: no cover - compiled
+    """A whole SuspensionTask.step in one call (TASK arguments): clip the actions
+    ``action_in``, scale them to forces on the primary elements, the substeps of
+    :func:`control_step`, then :func:`_task_post`. ``action_out`` receives the clipped
+    actions. Serial: nothing in its call graph starts numba's threads.
+    """
+    _task_actions(action_in, pk)
+    _advance(0, unpack(pk, "u").shape[0], n_sub, pk[:N_PHYSICS])
+    _task_post(pk, 0, unpack(pk, "u").shape[0])
+
+
+@njit(cache=True)
+def task_step_threads(n_sub, n_chunks, action_in, *pk):  # pragma: no cover - compiled
+    """:func:`task_step_packed` with the members in ``n_chunks`` chunks on numba's threads
+    (bit-identical; see set_num_threads and PARALLEL_MIN_BATCH)."""
+    _task_actions(action_in, pk)
+    _task_parallel(n_chunks, n_sub, pk)
 
 
 # -- the wind field's synthesis -------------------------------------------------------------------

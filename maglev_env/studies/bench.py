@@ -43,9 +43,14 @@ Method:
   environments' ``step_wait`` (physics and autoresets). Both are null without
   stable-baselines3; torch is imported only there.
 - ``ppo_side_by_side``: the same measurement in a fresh process alone, then in two processes
-  at once (each with one torch and one numba thread, as two trainings on a 2-core machine are
-  run): both processes' fps and their sum over the fps alone. Null with ``--quick`` or
-  without stable-baselines3.
+  at once, each inheriting this process's environment as it is (as two trainings a user starts
+  on a 2-core machine): both processes' fps and their sum over the fps alone. Null with
+  ``--quick`` or without stable-baselines3.
+- ``training_fps``: the README main job's training, ``train.py`` on its expert configuration
+  (``TRAINING_CONFIG``, periodic evaluation off) for ``training_steps`` steps with one thread,
+  in a fresh process alone and then in two at once, with this process's environment as it is:
+  SB3's ``fps`` of each (``training.json``; the first rollout and update included). Null with
+  ``--quick``, without stable-baselines3 or outside a checkout that has ``train.py``.
 
 ``add_parser`` and ``run`` plug the command into :mod:`maglev_env.cli`.
 """
@@ -61,10 +66,12 @@ import os
 import platform
 import subprocess
 import sys
+import tempfile
 import time
 import tracemalloc
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -92,6 +99,8 @@ PPO_SETTINGS: dict[str, Any] = {
     "policy_kwargs": {"net_arch": {"pi": [128, 128], "vf": [128, 128]}},
 }
 """PPO of the throughput figures: fixed here, so that figures of different versions compare."""
+TRAINING_CONFIG = ("agents/hyperparams/ppo_expert.yml", "MaglevGround-v1")
+"""The main job's expert configuration (hyperparameter file, environment) of ``training_fps``."""
 
 KEYS = (
     "single_steps_per_s",
@@ -112,6 +121,7 @@ KEYS = (
     "ppo_fps",
     "ppo_env_fraction",
     "ppo_side_by_side",
+    "training_fps",
     "machine",
     "quick",
     "wall_s",
@@ -140,6 +150,7 @@ class Budget:
         crossings: passive crossings timed (best kept).
         ppo_rollouts: PPO rollouts timed after the warm-up rollout.
         side_by_side: whether to time two PPO processes at once against one alone.
+        training_steps: steps of each main-job training of ``training_fps`` (0: skipped).
     """
 
     repeats: int
@@ -155,6 +166,7 @@ class Budget:
     crossings: int
     ppo_rollouts: int
     side_by_side: bool
+    training_steps: int
 
     @classmethod
     def full(cls) -> Budget:
@@ -172,6 +184,7 @@ class Budget:
             crossings=3,
             ppo_rollouts=2,
             side_by_side=True,
+            training_steps=65_536,
         )
 
     @classmethod
@@ -190,6 +203,7 @@ class Budget:
             crossings=1,
             ppo_rollouts=1,
             side_by_side=False,
+            training_steps=0,
         )
 
 
@@ -451,12 +465,11 @@ def _ppo_child(rollouts: int) -> None:
 
 
 def _ppo_processes(count: int, rollouts: int) -> list[float] | None:
-    """PPO fps of ``count`` processes started together (one torch and one numba thread each)."""
-    env = dict(os.environ, OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    """PPO fps of ``count`` processes started together, in this process's environment."""
     code = f"from maglev_env.studies.bench import _ppo_child; _ppo_child({rollouts})"
     procs = [
         subprocess.Popen(
-            [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env
+            [sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL
         )
         for _ in range(count)
     ]
@@ -486,6 +499,67 @@ def _ppo_side_by_side(budget: Budget) -> dict[str, Any] | None:
     return {"alone_fps": alone[0], "pair_fps": pair, "pair_vs_alone": sum(pair) / alone[0]}
 
 
+def _checkout() -> Path | None:
+    """The repository root holding train.py and the main job's configuration, or None."""
+    root = Path(__file__).resolve().parents[2]
+    needed = (root / "train.py", root / TRAINING_CONFIG[0])
+    return root if all(p.is_file() for p in needed) else None
+
+
+def _trainings(root: Path, count: int, steps: int) -> list[float] | None:
+    """SB3's fps of ``count`` main-job trainings started together, or None if one fails."""
+    with tempfile.TemporaryDirectory(prefix="maglev-bench-") as tmp:
+        procs = []
+        for k in range(count):
+            command = [
+                sys.executable,
+                str(root / "train.py"),
+                f"--config={TRAINING_CONFIG[0]}",
+                f"--env-id={TRAINING_CONFIG[1]}",
+                f"--total-timesteps={steps}",
+                "--set=eval_freq=1000000000",
+                f"--seed={k}",
+                "--threads=1",
+                f"--out={Path(tmp) / str(k)}",
+                "--no-benchmark",
+                "--no-progress",
+            ]
+            procs.append(
+                subprocess.Popen(
+                    command, cwd=root, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+                )
+            )
+        codes = [proc.wait() for proc in procs]
+        if any(codes):
+            return None
+        return [
+            float(json.loads((Path(tmp) / str(k) / "training.json").read_text())["fps"])
+            for k in range(count)
+        ]
+
+
+def _training_fps(budget: Budget) -> dict[str, Any] | None:
+    """The main job's training alone and two side by side (module docstring), or None."""
+    root = _checkout()
+    if (
+        budget.training_steps <= 0
+        or root is None
+        or importlib.util.find_spec("stable_baselines3") is None
+    ):
+        return None
+    alone = _trainings(root, 1, budget.training_steps)
+    pair = _trainings(root, 2, budget.training_steps)
+    if alone is None or pair is None:
+        return None
+    return {
+        "config": list(TRAINING_CONFIG),
+        "steps": budget.training_steps,
+        "alone_fps": alone[0],
+        "pair_fps": pair,
+        "pair_vs_alone": sum(pair) / alone[0],
+    }
+
+
 def _version(package: str) -> str | None:
     try:
         return importlib.metadata.version(package)
@@ -494,7 +568,7 @@ def _version(package: str) -> str | None:
 
 
 def _numba_threads() -> int | None:
-    """Threads of the compiled step (NUMBA_NUM_THREADS), None without numba."""
+    """Threads of the compiled step (:func:`maglev_env.set_num_threads`), None without numba."""
     from ..physics import _kernel
 
     return _kernel.get_num_threads() if _kernel.AVAILABLE else None
@@ -570,6 +644,9 @@ def run_bench(budget: Budget, quick: bool = False) -> dict[str, Any]:
     if budget.side_by_side:
         _progress("PPO, two processes side by side")
     side_by_side = _ppo_side_by_side(budget)
+    if budget.training_steps > 0:
+        _progress("the main job's training, alone and two side by side")
+    training = _training_fps(budget)
     return {
         "single_steps_per_s": single,
         "pendulum_steps_per_s": pendulum,
@@ -591,6 +668,7 @@ def run_bench(budget: Budget, quick: bool = False) -> dict[str, Any]:
         "ppo_fps": ppo_fps,
         "ppo_env_fraction": ppo_env,
         "ppo_side_by_side": side_by_side,
+        "training_fps": training,
         "machine": machine,
         "quick": quick,
         "wall_s": time.perf_counter() - start,
@@ -679,6 +757,20 @@ def format_table(data: dict[str, Any]) -> str:
                 f"{pair['alone_fps']:,.0f} alone ({pair['pair_vs_alone']:.2f} x)",
             )
         )
+    training = data["training_fps"]
+    if training is None:
+        lines.append(
+            row("main job training", "skipped (--quick, no stable-baselines3 or train.py)")
+        )
+    else:
+        lines += [
+            row("main job training, alone", f"{training['alone_fps']:,.0f} env steps/s"),
+            row(
+                "main job training, two side by side",
+                f"{training['pair_fps'][0]:,.0f} + {training['pair_fps'][1]:,.0f} env steps/s "
+                f"({training['pair_vs_alone']:.2f} x alone)",
+            ),
+        ]
     lines.append(row("bench wall time", f"{data['wall_s']:.0f} s"))
     return "\n".join(lines)
 

@@ -4,6 +4,7 @@ arguments (what is packed is what the kernel reads)."""
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from types import SimpleNamespace
 
 import numpy as np
@@ -234,11 +235,24 @@ def test_structure_of_arrays_step_equals_scalar_step_to_the_bit(
         assert np.abs(ref.state.u[:, :n]).max() > 0  # the bridge moves under the vehicles
 
 
+@pytest.fixture
+def two_threads() -> Iterator[int]:
+    """The compiled step on two threads for the test (skipped where numba's pool has one)."""
+    before = _kernel.get_num_threads()
+    threads = _kernel.set_num_threads(2)
+    if threads < 2:
+        _kernel.set_num_threads(before)
+        pytest.skip("numba's pool has one thread (NUMBA_NUM_THREADS=1)")
+    yield threads
+    _kernel.set_num_threads(before)
+
+
 @needs_numba
-def test_threaded_task_step_equals_numpy_task_step() -> None:
+def test_threaded_task_step_equals_numpy_task_step(two_threads: int) -> None:
     from maglev_env.task import SuspensionTask, TaskConfig
 
     b = _kernel.PARALLEL_MIN_BATCH
+    assert _kernel.chunks_for(b) == two_threads  # the threaded call is the one under test
     config = TaskConfig(speed_kmh=(60.0, 140.0), wind_speed=(0.0, 25.0))
     tasks = [SuspensionTask(config, batch_size=b) for _ in range(2)]
     ref, fast = tasks

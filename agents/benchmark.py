@@ -136,7 +136,6 @@ from ._benchmark_specs import (
     LOWEST_KEYS,
     METRIC_KEYS,
     MIN_RIDE_SAMPLES,
-    MODEL_FILES,
     OUTPUT_FILES,
     REDUCTION_KEYS,
     SCENARIO_KEYS,
@@ -162,7 +161,15 @@ from ._benchmark_specs import (
     seed_specs,
     shielded_spec,
 )
-from .scheduled import SCHEDULE_FILE
+from .runfolder import (
+    MODEL_FILES,
+    SCHEDULE_FILE,
+    RunFolderError,
+    check_creatable,
+    hold,
+    read_config,
+    read_schedule,
+)
 
 __all__ = [
     "BOOTSTRAP_REPS",
@@ -518,6 +525,18 @@ def _parser() -> argparse.ArgumentParser:
         default="default",
         help=f"case:km/h:m/s[:load],... or 'default' ({DEFAULT_SCENARIOS})",
     )
+    p.add_argument(
+        "--grid",
+        type=int,
+        default=None,
+        metavar="N",
+        help="instead of --scenarios: N scenarios drawn at random (agents/grid.py), ground and "
+        "bridge in turn, speeds and winds uniform in --grid-speed and --grid-wind",
+    )
+    p.add_argument("--grid-seed", type=int, default=None, help="seed of the --grid draw (required)")
+    p.add_argument("--grid-speed", default="60,140", help="speed range of --grid, km/h (60,140)")
+    p.add_argument("--grid-wind", default="0,25", help="mean wind range of --grid, m/s (0,25)")
+    p.add_argument("--grid-load", default=None, help="payload range of --grid (default: none)")
     p.add_argument("--episodes", type=int, default=2, help="episodes per scenario (default 2)")
     p.add_argument(
         "--seed",
@@ -532,6 +551,31 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _scenarios_of(args: argparse.Namespace) -> list[Scenario]:
+    """The scenarios of ``--scenarios``, or of ``--grid`` with its seed and ranges."""
+    grid_options = ("grid_seed", "grid_load")
+    if args.grid is None:
+        given = [name for name in grid_options if getattr(args, name) is not None]
+        if given:
+            raise BenchmarkError(f"--{given[0].replace('_', '-')} needs --grid N")
+        text = DEFAULT_SCENARIOS if args.scenarios == "default" else args.scenarios
+        return parse_scenarios(text)
+    if args.scenarios != "default":
+        raise BenchmarkError("--grid and --scenarios exclude each other: give one")
+    if args.grid_seed is None:
+        raise BenchmarkError("--grid needs --grid-seed S (the grid's seed, recorded with it)")
+    from .grid import draw_grid, parse_pair
+
+    load = None if args.grid_load is None else parse_pair(args.grid_load, "--grid-load")
+    return draw_grid(
+        args.grid,
+        args.grid_seed,
+        parse_pair(args.grid_speed, "--grid-speed"),
+        parse_pair(args.grid_wind, "--grid-wind"),
+        load,
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     prog = "python -m agents.benchmark"
@@ -541,8 +585,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise BenchmarkError(f"--episodes must be >= 1, got {args.episodes}")
         if args.seed < 0:
             raise BenchmarkError(f"--seed must be >= 0, got {args.seed}")
-        text = DEFAULT_SCENARIOS if args.scenarios == "default" else args.scenarios
-        scenarios = parse_scenarios(text)
+        scenarios = _scenarios_of(args)
         specs = parse_controllers(args.controllers)
         prepare_out(args.out, args.overwrite)
     except BenchmarkError as exc:

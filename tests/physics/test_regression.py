@@ -1,4 +1,10 @@
-"""Recorded results that a refactoring must reproduce to 1e-12.
+"""Recorded results that a refactoring must reproduce to 1e-8.
+
+The tolerance is that of the floating-point environment, not of the physics: OpenBLAS picks
+its kernels by processor, and with them the order of the sums in the static solve and the modal
+products. One record reproduced to 1e-12 on one processor and to 6e-10 relative on another
+(AMD EPYC, Haswell kernels), the same numpy and scipy; a change of an equation moves these
+figures by far more than 1e-8.
 
 ``tests/data/regression_v0.json`` holds, for the compiled step and for the numpy path:
 
@@ -26,6 +32,8 @@ import numpy as np
 import pytest
 
 RECORD = Path(__file__).parent / "data" / "regression_v0.json"
+RTOL = 1e-8
+"""Relative tolerance of the comparison (module docstring)."""
 CASES = ("ground", "ground-wind", "bridge", "bridge-wind")
 # name: (env id, reset options, steps). At 100 km/h the first 200 control steps stay on the
 # approach; the 200 km/h run reaches the bridge after some 180.
@@ -126,9 +134,9 @@ def _compare(actual: Any, expected: Any, where: str) -> None:
         assert got.shape == want.shape, where
         # Relative to each element, and to the largest of the series where it crosses zero.
         scale = float(np.max(np.abs(want))) if want.size else 0.0
-        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * scale, err_msg=where)
+        np.testing.assert_allclose(got, want, rtol=RTOL, atol=RTOL * scale, err_msg=where)
     elif isinstance(expected, float) and not isinstance(actual, bool):
-        assert math.isclose(actual, expected, rel_tol=1e-12, abs_tol=0.0), (
+        assert math.isclose(actual, expected, rel_tol=RTOL, abs_tol=0.0), (
             f"{where}: {actual!r} != {expected!r}"
         )
     else:

@@ -250,6 +250,13 @@ BUILTIN: dict[str, Callable[[], ControllerSpec]] = {
         {"observation": "full"},
         "agents.lqr.LQRController, full state",
     ),
+    "lqg-scheduled": lambda: ControllerSpec(
+        "lqg-scheduled",
+        _lazy_class("maglev_env.control.lqg_schedule", "ScheduledLQG"),
+        {"observation": "estimate"},
+        "maglev_env.control.lqg_schedule.ScheduledLQG (LQG designs by speed and estimated "
+        "crosswind), estimate",
+    ),
 }
 
 

@@ -62,6 +62,27 @@ SCENARIOS: dict[str, dict[str, Any]] = {
 EXTRA_SCENARIOS: dict[str, dict[str, Any]] = {
     "bridge-guidance-10": {"on_bridge": True, "control": "heave+guidance", "wind_speed": 10.0},
 }
+# Wind regimes of the scheduled LQG (maglev_env.control.lqg_schedule): ``--regime NAME`` tunes the
+# LQG on the bridge and on the ground in that regime's winds over the benchmark's speeds. The
+# LQG's Kalman filter is designed for its environment's configuration (the middle speed, the
+# top wind of the ranges: maglev_env.estimation.physical_model), so here for 100 km/h and the
+# regime's top wind, as the scheduled LQG's designs of that regime are.
+REGIMES: dict[str, dict[str, Any]] = {
+    "calm": {"wind_speed": 0.0},
+    "light": {"wind_speed": (0.0, 6.0)},
+    "moderate": {"wind_speed": (5.0, 14.0)},
+    "strong": {"wind_speed": (12.0, 25.0)},
+}
+REGIME_SPEEDS_KMH = (60.0, 140.0)
+
+
+def regime_scenarios(name: str) -> dict[str, dict[str, Any]]:
+    """The two tuning scenarios of the wind regime ``name`` (bridge and ground)."""
+    regime = REGIMES[name]
+    common = {"speed_kmh": REGIME_SPEEDS_KMH, **regime}
+    return {"bridge": {"on_bridge": True, **common}, "ground": {"on_bridge": False, **common}}
+
+
 MAX_MEMBERS = 96  # members per vector env (memory and cache friendly)
 GAP_MARGIN = 0.9  # selected gains keep every gap deviation within 90 % of the safe band
 
@@ -232,17 +253,21 @@ def sweep(
     make: Callable[[TaskConfig, dict[str, Any]], Controller],
     seeds: Sequence[int],
     env_kwargs: dict[str, Any] | None = None,
+    scenarios: dict[str, dict[str, Any]] | None = None,
 ) -> tuple[list[dict[str, Any]], dict[str, dict[str, float]]]:
     """Rows (gains, per-scenario summaries, score) for every grid point, and the passive
-    reference per scenario: the full crossing, with the band exits counted as terminations."""
+    reference per scenario: the full crossing, with the band exits counted as terminations.
+    ``scenarios`` (default SCENARIOS) names the scenarios and their environment arguments."""
+    scenarios = SCENARIOS if scenarios is None else scenarios
     factories = [_bind(make, g) for g in grid]
     per: dict[str, list[dict[str, float]]] = {}
     passive: dict[str, dict[str, float]] = {}
-    for scenario in SCENARIOS:
+    for scenario, kwargs in scenarios.items():
         t0 = time.time()
-        ref = run_members([_passive], scenario, seeds, env_kwargs, stop_on_termination=False)
+        sc_kwargs = {**kwargs, **(env_kwargs or {})}
+        ref = run_members([_passive], scenario, seeds, sc_kwargs, stop_on_termination=False)
         passive[scenario] = summarise(ref[0])
-        per[scenario] = [summarise(r) for r in run_members(factories, scenario, seeds, env_kwargs)]
+        per[scenario] = [summarise(r) for r in run_members(factories, scenario, seeds, sc_kwargs)]
         print(
             f"{scenario}: {len(factories)} controllers x {len(seeds)} seeds in "
             f"{time.time() - t0:.0f} s",
@@ -252,12 +277,12 @@ def sweep(
     for k, gains in enumerate(grid):
         row: dict[str, Any] = dict(gains)
         score = 0.0
-        for s in SCENARIOS:
+        for s in scenarios:
             summary = per[s][k]
             row.update({f"{s}_{key}": value for key, value in summary.items()})
-            score += summary["wk_rms"] / passive[s]["wk_rms"] / len(SCENARIOS)
-        row["terminations"] = sum(row[f"{s}_terminations"] for s in SCENARIOS)
-        row["gap_max_mm"] = max(row[f"{s}_gap_max_mm"] for s in SCENARIOS)
+            score += summary["wk_rms"] / passive[s]["wk_rms"] / len(scenarios)
+        row["terminations"] = sum(row[f"{s}_terminations"] for s in scenarios)
+        row["gap_max_mm"] = max(row[f"{s}_gap_max_mm"] for s in scenarios)
         row["score"] = score
         rows.append(row)
     return rows, passive
@@ -547,7 +572,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, default=5, help="seeds per scenario")
     parser.add_argument("--seed0", type=int, default=None, help="first seed")
     parser.add_argument("--quick", action="store_true", help="a 4-point grid (smoke test)")
+    parser.add_argument(
+        "--regime",
+        choices=sorted(REGIMES),
+        default=None,
+        help="lqr only: tune the LQG in one wind regime of the scheduled LQG (writes "
+        "lqg_REGIME.*), its Kalman filter designed at the regime's wind",
+    )
     args = parser.parse_args(argv)
+    if args.regime is not None and args.what != "lqr":
+        parser.error("--regime goes with lqr only")
     seed0 = (
         args.seed0
         if args.seed0 is not None
@@ -562,23 +596,28 @@ def main(argv: list[str] | None = None) -> int:
     elif args.what == "lqr":
         grid = lqr_grid(args.quick)
         rows, passive = [], {}
-        for kind in ("lqr", "lqg"):
+        scenarios = SCENARIOS if args.regime is None else regime_scenarios(args.regime)
+        kinds = ("lqr", "lqg") if args.regime is None else ("lqg",)
+        for kind in kinds:
             sub = [g for g in grid if g["kind"] == kind]
-            r, passive = sweep(sub, make_lqr, seeds, _lqr_env_kwargs(sub[0]))
+            r, passive = sweep(sub, make_lqr, seeds, _lqr_env_kwargs(sub[0]), scenarios)
             rows += r
         keys = list(grid[0])
     elif args.what == "frontier":
         return frontier(args.out, seeds, args.quick)
     else:
         return compare(args.out, seeds)
+    name = args.what if args.regime is None else f"lqg_{args.regime}"
+    used = SCENARIOS if args.regime is None else regime_scenarios(args.regime)
     meta = {
         "controller": args.what,
+        "regime": args.regime,
         "seeds": seeds,
-        "scenarios": SCENARIOS,
+        "scenarios": used,
         "runtime_s": time.time() - t0,
     }
     group = "kind" if args.what == "lqr" else None
-    best = write_results(args.out, args.what, rows, passive, meta, group)
+    best = write_results(args.out, name, rows, passive, meta, group)
     show = [
         *keys,
         "score",
@@ -595,12 +634,12 @@ def main(argv: list[str] | None = None) -> int:
     base_keys = ["wk_rms", "wd_rms", "terminations", "steps", "gap_max_mm"]
     base_rows = [{"scenario": sc, **{k: passive[sc][k] for k in base_keys}} for sc in passive]
     text = [
-        f"# {args.what} sweep",
+        f"# {name} sweep",
         "",
         f"`python -m agents.tuning {' '.join(argv if argv is not None else sys.argv[1:])}`: "
         f"{len(rows)} gain sets x {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}) x "
-        f"{len(SCENARIOS)} scenarios {SCENARIOS}, {meta['runtime_s']:.0f} s. Grid and "
-        f"results: {args.what}.csv; settings, passive reference and choice: {args.what}.json. "
+        f"{len(used)} scenarios {used}, {meta['runtime_s']:.0f} s. Grid and "
+        f"results: {name}.csv; settings, passive reference and choice: {name}.json. "
         "Means over the seeds (gap and force peaks: the largest). Score: mean over the "
         "scenarios of mean Wk-RMS / passive mean Wk-RMS, the passive vehicle run over the "
         "whole crossing (past the gap band, its band exits counted as terminations); a "
@@ -623,7 +662,7 @@ def main(argv: list[str] | None = None) -> int:
         _markdown_table([r for r in best.values() if r is not None], show),
         "",
     ]
-    (args.out / f"{args.what}.md").write_text("\n".join(text))
+    (args.out / f"{name}.md").write_text("\n".join(text))
     print("\n".join(text))
     return 0
 

@@ -12,8 +12,10 @@ regime side by side and blends them by the estimated crosswind (agents/scheduled
 names the algorithm, environment and hyperparameter file, and --seed, --set, --env-kwargs,
 --total-timesteps, --n-envs and --threads apply to every expert.
 Every argument is checked before anything is written (bad ones: one line, exit status 2).
-SIGINT (Ctrl-C) or SIGTERM stops the training, saves the model so far and exits with status 130
-or 143 without the benchmark.
+The run folder is written by one process at a time: train.py holds its lock (agents.runfolder)
+from the checks to the end of the benchmark, and a folder another live process writes is
+refused (one line naming it, exit status 2). SIGINT (Ctrl-C) or SIGTERM stops the training,
+saves the model so far and exits with status 130 or 143 without the benchmark.
 """
 
 from __future__ import annotations
@@ -72,7 +74,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--overwrite",
         action="store_true",
-        help="replace an existing run folder written by train.py (only once the new run is done)",
+        help="replace an existing run folder written by train.py, or with --schedule a scheduled "
+        "one (only once the new run is done and reads back whole)",
     )
     p.add_argument(
         "--no-benchmark",
@@ -155,6 +158,15 @@ def main(argv: list[str] | None = None) -> int:
         threads=args.threads,
         overrides=overrides,
     )
+    from agents.runfolder import lock_scope
+
+    with lock_scope():  # the run folder stays locked through the benchmark
+        return _run(args, targs)
+
+
+def _run(args: argparse.Namespace, targs: TrainArgs) -> int:
+    from agents.scheduled import ScheduleWorkerError
+
     try:
         if args.schedule is not None:
             from agents.scheduled import train_scheduled
@@ -167,6 +179,9 @@ def main(argv: list[str] | None = None) -> int:
         return exc.exit_code
     except (ValueError, OSError) as exc:
         return _error(exc)
+    except ScheduleWorkerError as exc:
+        print(f"train.py: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 1
     print(f"run folder: {out}")
     if not args.no_benchmark:
         from agents.benchmark import benchmark_run

@@ -5,12 +5,15 @@
 
 from __future__ import annotations
 
+import collections.abc
 import copy
 import inspect
 import math
 import platform
 import re
 import sys
+import types
+import typing
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -283,6 +286,159 @@ def check_hyperparams(algo: str, hyperparams: dict[str, Any], source: str) -> No
         )
 
 
+# Ranges of the algorithms' numeric hyperparameters (their types come from the constructors'
+# annotations): (low, high, low included, high included); None: unbounded on that side.
+_HYPERPARAM_RANGES: dict[str, tuple[float | None, float | None, bool, bool]] = {
+    "learning_rate": (0.0, None, False, False),
+    "n_steps": (1, None, True, False),
+    "batch_size": (1, None, True, False),
+    "n_epochs": (1, None, True, False),
+    "gamma": (0.0, 1.0, False, True),
+    "gae_lambda": (0.0, 1.0, True, True),
+    "clip_range": (0.0, None, False, False),
+    "clip_range_vf": (0.0, None, False, False),
+    "ent_coef": (0.0, None, True, False),
+    "vf_coef": (0.0, None, True, False),
+    "max_grad_norm": (0.0, None, False, False),
+    "sde_sample_freq": (-1, None, True, False),
+    "target_kl": (0.0, None, False, False),
+    "stats_window_size": (1, None, True, False),
+    "buffer_size": (1, None, True, False),
+    "learning_starts": (0, None, True, False),
+    "tau": (0.0, 1.0, False, True),
+    "train_freq": (1, None, True, False),
+    "gradient_steps": (-1, None, True, False),
+    "target_update_interval": (1, None, True, False),
+    "policy_delay": (1, None, True, False),
+    "target_policy_noise": (0.0, None, True, False),
+    "target_noise_clip": (0.0, None, True, False),
+    "top_quantiles_to_drop_per_net": (0, None, True, False),
+}
+
+
+def _fits(value: Any, hint: Any) -> bool | None:
+    """Whether a YAML value fits a constructor annotation: True, False, or None (cannot tell)."""
+    if hint is inspect.Parameter.empty or hint is Any or isinstance(hint, str):
+        return None
+    origin = typing.get_origin(hint)
+    if origin is typing.Union or (hasattr(types, "UnionType") and origin is types.UnionType):
+        verdicts = [_fits(value, arm) for arm in typing.get_args(hint)]
+        if True in verdicts:
+            return True
+        return False if all(v is False for v in verdicts) else None
+    if hint is type(None):
+        return value is None
+    if hint is bool:
+        return isinstance(value, bool)
+    if hint is int:
+        return _whole(value)
+    if hint is float:
+        return _real(value)
+    if hint is str:
+        return isinstance(value, str)
+    if hint is dict or origin is dict:
+        return isinstance(value, dict)
+    if hint in (list, tuple) or origin in (list, tuple):
+        if not isinstance(value, (list, tuple)):
+            return False
+        args = typing.get_args(hint)
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            if len(value) != len(args):
+                return False
+            verdicts = [_fits(v, a) for v, a in zip(value, args, strict=True)]
+            return False if False in verdicts else (True if all(verdicts) else None)
+        return True
+    if origin is type or hint is type or origin is collections.abc.Callable:
+        return False  # YAML holds no classes or functions
+    if isinstance(hint, type):
+        return isinstance(value, hint)
+    return None
+
+
+def _whole(value: Any) -> bool:
+    if isinstance(value, bool):
+        return False
+    if isinstance(value, int):
+        return True
+    return isinstance(value, float) and math.isfinite(value) and value.is_integer()
+
+
+def _real(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _kinds(hint: Any) -> list[str]:
+    """An annotation in words, its arms that YAML can give only."""
+    origin = typing.get_origin(hint)
+    if origin is typing.Union or (hasattr(types, "UnionType") and origin is types.UnionType):
+        words = [w for arm in typing.get_args(hint) for w in _kinds(arm)]
+        return list(dict.fromkeys(words))
+    names = {
+        type(None): "null",
+        bool: "true or false",
+        int: "an integer",
+        float: "a finite number",
+        str: "a string",
+        dict: "a mapping",
+        list: "a list",
+        tuple: "a list",
+    }
+    try:
+        word = names.get(origin or hint)
+    except TypeError:  # an unhashable annotation
+        word = None
+    return [word] if word else []
+
+
+def _allowed(hint: Any, limits: tuple[float | None, float | None, bool, bool] | None) -> str:
+    """What a hyperparameter may be, in words: "an integer >= 1", "a finite number > 0 or
+    null"."""
+    words = _kinds(hint)
+    if limits is not None:
+        numeric = next((w for w in words if w in ("an integer", "a finite number")), None)
+        if numeric is None:
+            words.insert(0, "a number")
+            numeric = "a number"
+        words[words.index(numeric)] = f"{numeric} {_bounds(*limits)}"
+    return " or ".join(words)
+
+
+def _bounds(low: float | None, high: float | None, low_in: bool, high_in: bool) -> str:
+    if high is None:
+        return f">= {low}" if low_in else f"> {low}"
+    return f"in {'[' if low_in else '('}{low}, {high}{']' if high_in else ')'}"
+
+
+def check_hyperparam_values(algo: str, hyperparams: dict[str, Any], source: str) -> dict[str, Any]:
+    """Check every hyperparameter's value against the type the algorithm's constructor
+    declares and the range it may take (what a value of the wrong type would otherwise break
+    only once training has started); returns ``hyperparams`` with whole numbers given as floats
+    (YAML's 2.048e3) as integers where an integer is declared."""
+    params = inspect.signature(_algo_class(algo).__init__).parameters
+    out = dict(hyperparams)
+    for key, value in hyperparams.items():
+        if key not in params:
+            continue
+        hint = params[key].annotation
+        limits = _HYPERPARAM_RANGES.get(key)
+        allowed = _allowed(hint, limits)
+        if _fits(value, hint) is False:
+            raise ValueError(
+                f"{source}: {key} must be {allowed or 'of another type'}, got {value!r}"
+            )
+        if hint is int and isinstance(value, float):
+            out[key] = value = int(value)
+        number = value[0] if isinstance(value, (list, tuple)) and value else value
+        if limits is not None and _real(number):
+            low, high, low_in, high_in = limits
+            ok = (low is None or number > low or (low_in and number == low)) and (
+                high is None or number < high or (high_in and number == high)
+            )
+            if not ok:
+                raise ValueError(f"{source}: {key} must be {allowed}, got {value!r}")
+    return out
+
+
 def _check_normalize(value: Any, source: str) -> dict[str, Any] | None:
     if value is None or value is False:
         return None
@@ -376,6 +532,7 @@ def resolve(args: TrainArgs) -> dict[str, Any]:
         source += " with --set"
     run = {k: hp.pop(k) for k in RUN_KEYS if k in hp}
     check_hyperparams(args.algo, hp, source)
+    hp = check_hyperparam_values(args.algo, hp, source)
     # The arguments the id's registration passes (v0: its reward weights), then the file's,
     # then the command line's: config.yml records what the environment was made with.
     registered = env_defaults(args.env_id)[1]

@@ -11,15 +11,23 @@ schedule, the experts' folders and the plan; the benchmark (``NAME=OUT``) and
 ``benchmark_run`` read it and run the experts blended by the estimated mean crosswind
 (:mod:`maglev_env.control.schedule`), behind the experts' shield when they were trained behind
 one.
+
+``--overwrite`` replaces a scheduled folder as train.py replaces a run folder: the experts and
+``schedule.yml`` are written to a hidden folder beside it, checked (the record reads, every
+expert's config reads and its model zip is whole) and swapped in at the end, so a run that
+fails leaves the previous one in place. The folder's lock (agents.runfolder) is held
+throughout; each expert holds its own.
 """
 
 from __future__ import annotations
 
 import copy
 import multiprocessing
+import sys
 import time
 from collections.abc import Mapping
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -28,16 +36,54 @@ import yaml
 
 from maglev_env.control.schedule import ScheduleSpec
 from maglev_env.control.shield import ShieldSpec
-from maglev_env.fileio import atomic_write_text, write_marker
+from maglev_env.fileio import (
+    OutputFolderError,
+    atomic_write_text,
+    check_output_folder,
+    make_temp_folder,
+    replace_folder,
+    write_marker,
+)
 
 from ._benchmark_specs import CONTROLLER_ENV_KEYS
+from .runfolder import (
+    EXPERTS_DIR,
+    SCHEDULE_FILE,
+    SCHEDULE_FORMAT,
+    RunFolderError,
+    check_run,
+    hold,
+    owner_info,
+    read_schedule,
+    read_yaml,
+    report_leftovers,
+)
 
-SCHEDULE_FILE = "schedule.yml"
-SCHEDULE_FORMAT = 1
+__all__ = [
+    "EXPERTS_DIR",
+    "EXPERT_KEYS",
+    "PLAN_KEYS",
+    "SCHEDULED_KIND",
+    "SCHEDULE_FILE",
+    "SCHEDULE_FORMAT",
+    "Expert",
+    "Plan",
+    "ScheduleWorkerError",
+    "check_plan",
+    "default_out",
+    "expert_args",
+    "load_plan",
+    "read_schedule",
+    "train_scheduled",
+]
+
 SCHEDULED_KIND = "scheduled"  # the marker kind of a scheduled run folder
-EXPERTS_DIR = "experts"
 PLAN_KEYS = ("env_id", "config", "algo", "schedule", "experts", "total_timesteps", "scenarios")
 EXPERT_KEYS = ("name", "anchor_ms", "set")
+
+
+class ScheduleWorkerError(RuntimeError):
+    """A worker process that trained an expert died (killed by the system or a signal)."""
 
 
 @dataclass(frozen=True)
@@ -69,13 +115,10 @@ def load_plan(path: str | Path) -> Plan:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"schedule plan {path} does not exist")
-    text = path.read_text()
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ValueError(f"schedule plan {path} is not YAML: {exc}") from None
+    data = read_yaml(path, "schedule plan")
+    text = path.read_text(encoding="utf-8")
     if not isinstance(data, Mapping):
-        raise ValueError(f"schedule plan {path} must be a mapping")
+        raise ValueError(f"schedule plan {path} must be a mapping, got {data!r}")
     unknown = set(data) - set(PLAN_KEYS)
     if unknown:
         raise ValueError(f"schedule plan {path}: unknown key(s) {sorted(unknown)}")
@@ -116,9 +159,21 @@ def load_plan(path: str | Path) -> Plan:
     if steps is not None and (not isinstance(steps, int) or isinstance(steps, bool) or steps < 1):
         raise ValueError(f"schedule plan {path}: total_timesteps must be an integer >= 1")
     config = data.get("config")
+    if config is not None and not isinstance(config, str):
+        raise ValueError(f"schedule plan {path}: config must be a path, got {config!r}")
+    for key in ("env_id", "algo"):
+        if key in data and not isinstance(data[key], str):
+            raise ValueError(f"schedule plan {path}: {key} must be a string, got {data[key]!r}")
     scenarios = data.get("scenarios")
-    if scenarios is not None and not isinstance(scenarios, str):
-        raise ValueError(f"schedule plan {path}: scenarios must be a string")
+    if scenarios is not None:
+        from ._benchmark_specs import BenchmarkError, parse_scenarios
+
+        if not isinstance(scenarios, str):
+            raise ValueError(f"schedule plan {path}: scenarios must be a string, got {scenarios!r}")
+        try:  # now, not once the experts have trained
+            parse_scenarios(scenarios)
+        except BenchmarkError as exc:
+            raise ValueError(f"schedule plan {path}: scenarios: {exc}") from None
     return Plan(
         path=path,
         env_id=str(data["env_id"]),
@@ -173,13 +228,14 @@ def _shared(cfgs: list[dict[str, Any]], names: list[str]) -> None:
 
 def check_plan(plan: Plan, base: Any, out: Path) -> list[Any]:
     """Every expert's TrainArgs, each resolved (checked) as train.py would; writes nothing."""
-    from .training import resolve
+    from .training import check_model, resolve
 
     args = [expert_args(plan, e, base, out) for e in plan.experts]
     cfgs = []
     for expert, a in zip(plan.experts, args, strict=True):
         try:
             cfgs.append(resolve(a))
+            check_model(cfgs[-1])  # the algorithm takes every hyperparameter
         except (ValueError, FileNotFoundError) as exc:
             raise ValueError(f"expert {expert.name!r}: {exc}") from None
     _shared(cfgs, [e.name for e in plan.experts])
@@ -201,32 +257,81 @@ def _train_one(args: Any) -> str:
     return str(train(args))
 
 
+def check_scheduled_out(out: Path, overwrite: bool) -> bool:
+    """train.py's checks of ``out`` for a scheduled run; True when it will be replaced (a
+    scheduled folder, with ``overwrite``)."""
+    from .runfolder import check_creatable
+    from .training import REPO_ROOT
+
+    replaces = check_output_folder(
+        out, SCHEDULED_KIND, overwrite, "--out", protected=(REPO_ROOT,), nested_kinds=("run",)
+    )
+    try:  # where files will be made: beside a folder that is replaced, else in it
+        check_creatable(out.absolute().parent if replaces else out)
+    except RunFolderError as exc:
+        raise OutputFolderError(str(exc)) from None
+    return replaces
+
+
 def train_scheduled(plan_path: str | Path, base: Any, jobs: int = 2) -> Path:
     """Train the experts of the plan in ``base.out`` (train.py's arguments: seed, threads,
-    ``--set``, ``--total-timesteps``), ``jobs`` at a time, and write ``schedule.yml``.
+    ``--set``, ``--total-timesteps``, ``--overwrite``), ``jobs`` at a time, and write
+    ``schedule.yml``; returns the folder.
 
-    The folder must be new or empty (a scheduled folder holds run folders, which
-    ``--overwrite`` does not replace). Returns the folder.
+    The folder must be new or empty, or (``base.overwrite``) a scheduled folder, replaced once
+    the new run is complete and checked. Every plan value is checked first (each expert's
+    configuration resolved and its algorithm built), before anything is written.
     """
-    from .training import check_out
-
     plan = load_plan(plan_path)
     if not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
     out = Path(base.out) if base.out is not None else default_out(plan, base.seed)
-    if base.overwrite:
-        raise ValueError(
-            "--overwrite does not apply to a scheduled run (its folder holds one run folder "
-            "per expert): remove the folder yourself or choose another --out"
-        )
-    check_out(out, False)  # train.py's checks of a new run folder: protected, writable
-    args = check_plan(plan, base, out)
-    out.mkdir(parents=True, exist_ok=True)
-    write_marker(out, SCHEDULED_KIND, tool="train.py --schedule")
+    replaces = check_scheduled_out(out, base.overwrite)
+    check_plan(plan, base, out)
+    with hold(out, "train.py --schedule"):
+        report_leftovers(out, "train.py")
+        if replaces:
+            folder = make_temp_folder(
+                out, SCHEDULED_KIND, tool="train.py --schedule", owner=owner_info("train.py")
+            )
+        else:
+            out.mkdir(parents=True, exist_ok=True)
+            write_marker(out, SCHEDULED_KIND, tool="train.py --schedule")
+            folder = out
+        try:
+            _train_experts(plan, base, jobs, folder, out)
+        except BaseException:
+            if replaces:
+                print(
+                    f"train.py: the unfinished scheduled run is kept in {folder}", file=sys.stderr
+                )
+            raise
+        if replaces:
+            try:
+                check_scheduled_out(out, True)  # unchanged since the start?
+                _check_scheduled(folder)
+            except (OutputFolderError, FileExistsError, RunFolderError) as exc:
+                raise OutputFolderError(f"{exc}; the new run is kept in {folder}") from None
+            replace_folder(folder, out)
+    return out
+
+
+def _check_scheduled(folder: Path) -> None:
+    """The record reads and every expert is a whole run folder."""
+    _, runs, _ = read_schedule(folder)
+    for _, run in runs:
+        check_run(run)
+
+
+def _train_experts(plan: Plan, base: Any, jobs: int, folder: Path, out: Path) -> None:
+    """Train every expert into ``folder`` (``out`` itself or the folder that replaces it) and
+    write ``folder/schedule.yml``."""
+    args = [expert_args(plan, e, base, folder) for e in plan.experts]
     start = time.perf_counter()
     print(
-        f"training {len(args)} experts ({', '.join(e.name for e in plan.experts)}) in {out}, "
-        f"{min(jobs, len(args))} at a time",
+        f"training {len(args)} experts ({', '.join(e.name for e in plan.experts)}) in {folder}"
+        + (f" (replaces {out} when done)" if folder != out else "")
+        + f", {min(jobs, len(args))} at a time",
         flush=True,
     )
     if jobs == 1:
@@ -235,9 +340,17 @@ def train_scheduled(plan_path: str | Path, base: Any, jobs: int = 2) -> Path:
     else:
         # Fresh interpreters: the workers set their own thread counts (train.py --threads).
         ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(jobs, len(args)), mp_context=ctx) as pool:
-            for done in pool.map(_train_one, args):
-                print(f"expert done: {done}", flush=True)
+        try:
+            with ProcessPoolExecutor(max_workers=min(jobs, len(args)), mp_context=ctx) as pool:
+                for done in pool.map(_train_one, args):
+                    print(f"expert done: {done}", flush=True)
+        except BrokenProcessPool:
+            finished = sorted(p.parent.name for p in (folder / EXPERTS_DIR).glob("*/training.json"))
+            raise ScheduleWorkerError(
+                f"a worker process training an expert died (killed by the system, e.g. out "
+                f"of memory, or by a signal); finished experts: {finished or 'none'}; {folder} "
+                f"has no {SCHEDULE_FILE}: rerun with --overwrite"
+            ) from None
     record = {
         "format": SCHEDULE_FORMAT,
         "env_id": plan.env_id,
@@ -261,35 +374,4 @@ def train_scheduled(plan_path: str | Path, base: Any, jobs: int = 2) -> Path:
         "plan_file": str(plan.path),
         "plan": yaml.safe_load(plan.text),
     }
-    atomic_write_text(out / SCHEDULE_FILE, yaml.safe_dump(record, sort_keys=False))
-    return out
-
-
-def read_schedule(folder: str | Path) -> tuple[ScheduleSpec, list[tuple[str, Path]], dict]:
-    """(schedule, [(expert name, run folder)] in anchor order, the record) of a scheduled run
-    folder; ValueError for a missing or malformed ``schedule.yml``."""
-    folder = Path(folder)
-    path = folder / SCHEDULE_FILE
-    if not path.is_file():
-        raise ValueError(f"{folder} has no {SCHEDULE_FILE}")
-    data = yaml.safe_load(path.read_text()) or {}
-    if not isinstance(data, Mapping) or data.get("format") != SCHEDULE_FORMAT:
-        raise ValueError(f"{path}: not a schedule record of format {SCHEDULE_FORMAT}")
-    experts = data.get("experts")
-    if not isinstance(experts, list) or len(experts) < 2:
-        raise ValueError(f"{path}: experts must list at least two run folders")
-    runs = []
-    for item in experts:
-        if not isinstance(item, Mapping) or "path" not in item or "name" not in item:
-            raise ValueError(f"{path}: each expert needs a name and a path")
-        rel = Path(str(item["path"]))
-        if rel.is_absolute() or ".." in rel.parts:
-            raise ValueError(f"{path}: expert path {rel} must lie inside {folder}")
-        runs.append((str(item["name"]), folder / rel))
-    schedule = dict(data.get("schedule") or {})
-    schedule["anchors_ms"] = [item.get("anchor_ms") for item in experts]
-    try:
-        spec = ScheduleSpec.parse(schedule)
-    except ValueError as exc:
-        raise ValueError(f"{path}: {exc}") from None
-    return spec, runs, dict(data)
+    atomic_write_text(folder / SCHEDULE_FILE, yaml.safe_dump(record, sort_keys=False))

@@ -53,6 +53,7 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
+import gymnasium
 import numpy as np
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
@@ -92,6 +93,7 @@ from ._training_config import (
     zoo_names_to_train,
 )
 from .controllers import NORMALISER_FILE, ObsNormaliser
+from .runfolder import RunFolderError, check_run, hold, owner_info, report_leftovers
 from .sb3_vec_env import MaglevSB3VecEnv
 
 __all__ = [
@@ -113,6 +115,7 @@ __all__ = [
     "_pipeline_kwargs",
     "apply_overrides",
     "check_hyperparams",
+    "check_model",
     "check_out",
     "default_out",
     "format_override",
@@ -272,11 +275,13 @@ def save_model(model: Any, path: Path) -> Path:
     return path
 
 
-def save_normaliser(venv: Any, folder: Path) -> None:
-    """vecnormalize.pkl (the VecNormalize pickle) and vecnormalize.npz (plain arrays)."""
-    with atomic_path(folder / "vecnormalize.pkl") as tmp:
+def save_normaliser(venv: Any, folder: Path, stem: str = "vecnormalize") -> None:
+    """STEM.pkl (the VecNormalize pickle) and STEM.npz (plain arrays), by default
+    vecnormalize.pkl and vecnormalize.npz."""
+    with atomic_path(folder / f"{stem}.pkl") as tmp:
         venv.save(str(tmp))
-    ObsNormaliser.from_vec_normalize(venv).save(folder / NORMALISER_FILE)
+    npz = folder / NORMALISER_FILE if stem == "vecnormalize" else folder / f"{stem}.npz"
+    ObsNormaliser.from_vec_normalize(venv).save(npz)
 
 
 class _Signals:
@@ -401,7 +406,9 @@ class _KeepEvaluations(BaseCallback):
 
 
 class _Checkpoint(BaseCallback):
-    """CheckpointCallback with atomic saves."""
+    """CheckpointCallback with atomic saves, the normaliser saved with each checkpoint (first,
+    so that every checkpoint on disk has its own: PREFIX_vecnormalize_N_steps.npz and .pkl,
+    SB3's names)."""
 
     def __init__(self, save_freq: int, folder: Path, prefix: str) -> None:
         super().__init__()
@@ -412,7 +419,12 @@ class _Checkpoint(BaseCallback):
 
     def _on_step(self) -> bool:
         if self.n_calls % self.save_freq == 0:
-            save_model(self.model, self.folder / f"{self.prefix}_{self.num_timesteps}_steps.zip")
+            steps = self.num_timesteps
+            vecnormalize = self.model.get_vec_normalize_env()
+            if vecnormalize is not None:
+                stem = f"{self.prefix}_vecnormalize_{steps}_steps"
+                save_normaliser(vecnormalize, self.folder, stem=stem)
+            save_model(self.model, self.folder / f"{self.prefix}_{steps}_steps.zip")
         return True
 
 
@@ -420,12 +432,19 @@ def train(args: TrainArgs) -> Path:
     """Train, save everything in the run folder (see the module docstring), return the folder.
 
     Raises ValueError, FileNotFoundError, FileExistsError or OutputFolderError (a ValueError)
-    before anything is written; :class:`TrainingInterrupted` after SIGINT or SIGTERM, once the
-    model so far is saved.
+    before anything is written, RunFolderLocked (a ValueError) when another process writes
+    ``out``; :class:`TrainingInterrupted` after SIGINT or SIGTERM, once the model so far is
+    saved. The run folder's lock (agents.runfolder) is held throughout.
     """
     cfg = resolve(args)
     out = Path(args.out) if args.out is not None else default_out(args.algo, args.env_id, args.seed)
     check_out(out, args.overwrite)
+    with hold(out, "train.py"):
+        report_leftovers(out, "train.py")
+        return _train(args, cfg, out)
+
+
+def _train(args: TrainArgs, cfg: dict[str, Any], out: Path) -> Path:
     cfg["thread_counts"] = set_threads(args.threads)
     if args.algo in _JAX_ALGOS:
         cfg["thread_counts"]["xla"] = set_xla_threads(args.threads)
@@ -487,6 +506,41 @@ def _make_model(cfg: dict[str, Any], venv: Any, verbose: int) -> Any:
         ) from None
 
 
+class _SpacesEnv(gymnasium.Env):
+    """A stand-in environment with a run's spaces: enough to build the algorithm on."""
+
+    def __init__(self, observation_space: Any, action_space: Any) -> None:
+        self.observation_space, self.action_space = observation_space, action_space
+
+    def reset(self, *, seed: int | None = None, options: Any = None) -> tuple[Any, dict]:
+        return self.observation_space.sample(), {}
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
+        return self.observation_space.sample(), 0.0, False, False, {}
+
+
+def check_model(cfg: dict[str, Any]) -> None:
+    """Build the algorithm of a resolved configuration (:func:`resolve`) as train() builds it,
+    on stand-in environments with the run's spaces, and drop it: ValueError (one line) for the
+    hyperparameters the algorithm refuses, before anything trains. Not for the JAX algorithms,
+    whose first computation fixes the process's threads."""
+    if cfg["algo"] in _JAX_ALGOS:
+        return
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    probe = make_vec_env(
+        cfg["env_id"], cfg["env_kwargs"], 1, cfg["seed"], None, **_pipeline_kwargs(cfg)
+    )
+    spaces = (probe.observation_space, probe.action_space)
+    probe.close()
+    venv = DummyVecEnv([lambda: _SpacesEnv(*spaces)] * cfg["n_envs"])
+    try:
+        model = _make_model(cfg, venv, 0)
+        del model
+    finally:
+        venv.close()
+
+
 def _run(
     cfg: dict[str, Any],
     args: TrainArgs,
@@ -502,7 +556,7 @@ def _run(
     replaces = check_out(out, args.overwrite)  # again: setting up took a while
     created = not out.exists()
     if replaces:
-        folder = make_temp_folder(out, RUN_KIND, tool="train.py")
+        folder = make_temp_folder(out, RUN_KIND, tool="train.py", owner=owner_info("train.py"))
         where = f"{folder} (replaces {out} when done)"
     else:
         out.mkdir(parents=True, exist_ok=True)
@@ -578,7 +632,8 @@ def _run(
     if replaces:
         try:
             check_out(out, args.overwrite)  # unchanged since the start?
-        except (OutputFolderError, FileExistsError) as exc:
+            check_run(folder)  # the new run reads back whole before it replaces the old one
+        except (OutputFolderError, FileExistsError, RunFolderError) as exc:
             raise OutputFolderError(f"{exc}; the new run is kept in {folder}") from None
         replace_folder(folder, out)
 

@@ -177,10 +177,13 @@ def _protected(path: Path, extra: Iterable[Path]) -> str | None:
     return None
 
 
-def _nested_marker(folder: Path) -> Path | None:
+def _nested_marker(folder: Path, allowed: Iterable[str] = ()) -> Path | None:
+    allowed = set(allowed)
     for dirpath, _, filenames in os.walk(folder):
         if Path(dirpath) != folder and MARKER in filenames:
-            return Path(dirpath)
+            marker = read_marker(dirpath)
+            if marker is None or marker["kind"] not in allowed:
+                return Path(dirpath)
     return None
 
 
@@ -196,6 +199,7 @@ def check_output_folder(
     option: str = "--out",
     protected: Iterable[Path] = (),
     known_layout: Iterable[str] | None = None,
+    nested_kinds: Iterable[str] = (),
 ) -> bool:
     """Check that ``path`` may be written as a new output folder of ``kind``; touches nothing.
 
@@ -206,7 +210,8 @@ def check_output_folder(
     path that is a file or a symbolic link; the current folder, one of its parents, the home
     folder, a project root or a path in ``protected``; a folder without the marker of ``kind``
     (unless it has no marker at all and every entry's name is in ``known_layout``: folders
-    written before the marker existed); a folder that holds other marked folders.
+    written before the marker existed); a folder that holds other marked folders (but those of
+    ``nested_kinds``: the run folders of a scheduled run).
     """
     path = Path(path)
     if path.is_symlink():
@@ -222,7 +227,7 @@ def check_output_folder(
         raise FileExistsError(
             f"{option} {path} exists and is not empty; pass --overwrite to replace it"
         )
-    nested = _nested_marker(path)
+    nested = _nested_marker(path, nested_kinds)
     if nested is not None:
         raise OutputFolderError(
             f"{option} {path} holds other output folders ({nested}); --overwrite replaces "

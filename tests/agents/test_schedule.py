@@ -282,11 +282,14 @@ def test_a_scheduled_run_trains_its_experts_and_runs_as_its_calm_expert_in_calm_
         assert cfg["env_kwargs"]["wind_speed"] == wind
         assert cfg["env_kwargs"]["observation"] == "estimate"
         assert cfg["shield"]["guard"] == "lqg" and cfg["seed"] == 4
-    # A second run into the same folder is refused, and --overwrite does not apply.
+    # A second run into the same folder is refused; with --overwrite a bad value is refused
+    # before anything of the folder is touched.
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
     assert train_main(argv) == 2
     assert "exists and is not empty" in capsys.readouterr().err
-    assert train_main([*argv, "--overwrite"]) == 2
-    assert "--overwrite does not apply" in capsys.readouterr().err
+    assert train_main([*argv, "--overwrite", "--set", "n_epochs=abc"]) == 2
+    assert "n_epochs must be an integer" in capsys.readouterr().err
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
 
     # In calm air the blend is the calm expert alone (behind the same shield): one crossing.
     short = SimulationConfig(

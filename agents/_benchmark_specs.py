@@ -18,7 +18,8 @@ from maglev_env.control.shield import Shield, ShieldedController, ShieldSpec
 from maglev_env.task import TaskConfig
 
 from .controllers import Controller, PassiveController, SB3Controller
-from .residual import ResidualController, check_residual, make_base
+from .residual import ResidualController, make_base
+from .runfolder import RunFolderError, find_model, read_mapping
 
 DEFAULT_SEED = 1_000_000
 DEFAULT_SCENARIOS = (
@@ -39,7 +40,6 @@ CONTROLLER_ENV_KEYS = (
     "control_dt",
     "estimator_deck",
 )
-MODEL_FILES = ("best_model.zip", "final_model.zip", "interrupted_model.zip")
 OUTPUT_FILES = (
     "results.md",
     "results.csv",
@@ -261,38 +261,24 @@ BUILTIN: dict[str, Callable[[], ControllerSpec]] = {
 
 
 def _load_yaml(path: Path) -> dict[str, Any]:
-    import yaml
-
-    data = yaml.safe_load(path.read_text()) or {}
-    if not isinstance(data, dict):
-        raise BenchmarkError(f"{path} is not a mapping")
-    return data
+    """A run-folder file that must hold a mapping (agents.runfolder's reader)."""
+    try:
+        return read_mapping(path)
+    except RunFolderError as exc:
+        raise BenchmarkError(str(exc)) from None
 
 
 def resolve_model(path: str | Path) -> tuple[Path, Path | None, Path | None]:
     """(model .zip, observation normaliser or None, config.yml or None) of a run folder or
-    model file. The normaliser is the plain-array ``vecnormalize.npz`` when the folder has one
-    (what :class:`~agents.controllers.SB3Controller` reads, never a pickle), else SB3's
-    ``vecnormalize.pkl``."""
-    from .controllers import NORMALISER_FILE
-
-    p = Path(path)
-    if p.is_dir():
-        model = next((p / f for f in MODEL_FILES if (p / f).is_file()), None)
-        if model is None:
-            raise BenchmarkError(f"run folder {p} holds none of {', '.join(MODEL_FILES)}")
-    elif p.is_file():
-        if p.suffix != ".zip":
-            raise BenchmarkError(f"model file {p} is not a .zip saved by Stable-Baselines3")
-        model = p
-    else:
-        raise BenchmarkError(f"model path {p} does not exist")
-    folder = model.parent
-    vecnorm = next(
-        (f for f in (folder / NORMALISER_FILE, folder / "vecnormalize.pkl") if f.is_file()), None
-    )
-    config = folder / "config.yml"
-    return model, vecnorm, config if config.is_file() else None
+    model file (:func:`agents.runfolder.find_model`: a checkpoint in ``RUN/checkpoints/`` takes
+    RUN's config.yml and the normaliser saved with it). The normaliser is the plain-array
+    ``vecnormalize.npz`` when there is one (what :class:`~agents.controllers.SB3Controller`
+    reads, never a pickle), else SB3's ``vecnormalize.pkl``."""
+    try:
+        files = find_model(path)
+    except RunFolderError as exc:
+        raise BenchmarkError(str(exc)) from None
+    return files.model, files.normaliser, files.config_path
 
 
 class _SB3Factory:
@@ -345,34 +331,27 @@ class _SB3Factory:
 
 
 def sb3_spec(name: str, path: str | Path) -> ControllerSpec:
-    """A saved SB3 model as a controller, in the environment its run was trained with."""
-    model, vecnorm, config = resolve_model(path)
+    """A saved SB3 model as a controller, in the environment its run was trained with: its
+    run's config.yml (read and checked by agents.runfolder) gives the observation and control
+    options, the residual base and the shield; a config that needs a normaliser that is not
+    there is an error."""
+    try:
+        files = find_model(path)
+    except RunFolderError as exc:
+        raise BenchmarkError(str(exc)) from None
+    model, vecnorm, cfg = files.model, files.normaliser, files.config
     env_kwargs: dict[str, Any] = {}
-    algo = None
-    base = None
+    algo = base = shield = None
     scale = 1.0
-    shield = None
-    if config is not None:
-        cfg = _load_yaml(config)
-        run_kwargs = cfg.get("env_kwargs") or {}
+    if cfg is not None:
+        run_kwargs = cfg.env_kwargs
         env_kwargs = {k: run_kwargs[k] for k in CONTROLLER_ENV_KEYS if k in run_kwargs}
-        algo = cfg.get("algo")
-        base = cfg.get("base")
-        scale = float(cfg.get("residual_scale", 1.0))
-        try:
-            check_residual(base, scale)
-            shield = ShieldSpec.parse(cfg.get("shield"))
-        except (TypeError, ValueError) as exc:
-            raise BenchmarkError(f"{config}: {exc}") from None
-        normalize = cfg.get("normalize")
-        # VecNormalize normalises observations unless told norm_obs: false.
-        if isinstance(normalize, dict) and normalize.get("norm_obs", True) and vecnorm is None:
-            raise BenchmarkError(
-                f"{config} says the observations were normalised (normalize: norm_obs true) "
-                f"but {model.parent} has neither vecnormalize.npz nor vecnormalize.pkl: the "
-                f"model would run on raw observations"
-            )
+        algo, base, scale, shield = cfg.algo, cfg.base, cfg.residual_scale, cfg.shield
     desc = f"{model}" + (f" + {vecnorm.name}" if vecnorm else " (no VecNormalize)")
+    if files.checkpoint:
+        desc += f", a checkpoint of {files.run}"
+    if cfg is None:
+        desc += " (no config.yml: run as a plain policy, without a base or shield)"
     if base is not None:
         desc += f", residual x{scale:g} on {base}"
     if shield is not None:
@@ -387,11 +366,11 @@ def scheduled_spec(name: str, folder: str | Path) -> ControllerSpec:
     by the estimated mean crosswind, behind the shield they were trained with."""
     from maglev_env.control.schedule import ScheduledController, WindSchedule
 
-    from .scheduled import read_schedule
+    from .runfolder import read_schedule
 
     try:
         schedule, runs, _ = read_schedule(folder)
-    except (ValueError, OSError) as exc:
+    except (RunFolderError, OSError) as exc:
         raise BenchmarkError(str(exc)) from None
     experts = [sb3_spec(f"{name}/{expert}", run) for expert, run in runs]
     envs = {repr(sorted(e.env_kwargs.items())) for e in experts}
@@ -429,26 +408,39 @@ def scheduled_spec(name: str, folder: str | Path) -> ControllerSpec:
 
 def model_spec(name: str, path: str | Path) -> ControllerSpec:
     """A run folder or model file: a scheduled run folder or one SB3 model."""
-    from .scheduled import SCHEDULE_FILE
+    from .runfolder import SCHEDULE_FILE
 
     if Path(path).is_dir() and (Path(path) / SCHEDULE_FILE).is_file():
         return scheduled_spec(name, path)
     return sb3_spec(name, path)
 
 
+PATTERN_PREFIX = "glob:"
+_PATTERN_CHARS = "*?["
+
+
 def _model_paths(text: str) -> list[str]:
-    """``PATH``, ``PATH1+PATH2+...`` or a glob pattern: the model paths, sorted for a glob."""
+    """``PATH``, ``PATH1+PATH2+...``, each taken as it is written, or ``glob:PATTERN`` (a
+    pattern, asked for: its matches, sorted). A path that does not exist and holds a pattern
+    character is refused with the way to ask for the pattern: it never silently matches
+    another run."""
     import glob
 
     paths: list[str] = []
     for part in (p.strip() for p in text.split("+")):
-        if not part:
+        if not part or part == PATTERN_PREFIX:
             raise BenchmarkError(f"empty model path in {text!r}")
-        if any(c in part for c in "*?["):
-            found = sorted(glob.glob(part))
+        if part.startswith(PATTERN_PREFIX):
+            pattern = part[len(PATTERN_PREFIX) :]
+            found = sorted(glob.glob(pattern))
             if not found:
-                raise BenchmarkError(f"no model path matches {part!r}")
+                raise BenchmarkError(f"no model path matches the pattern {pattern!r}")
             paths.extend(found)
+        elif not Path(part).exists() and any(c in part for c in _PATTERN_CHARS):
+            raise BenchmarkError(
+                f"model path {part!r} does not exist; paths are taken as written: for a "
+                f"pattern write {PATTERN_PREFIX}{part}"
+            )
         else:
             paths.append(part)
     return paths
@@ -457,17 +449,19 @@ def _model_paths(text: str) -> list[str]:
 def seed_specs(name: str, paths: Sequence[str | Path]) -> list[ControllerSpec]:
     """One spec per training seed of a configuration, named ``NAME/sK`` (K: the run's seed in
     its config.yml, else its position), grouped under ``name``."""
+    from .runfolder import SCHEDULE_FILE, read_schedule
+
     specs = []
     for k, path in enumerate(paths):
-        from .scheduled import SCHEDULE_FILE
-
-        record = Path(path) / SCHEDULE_FILE
-        if record.is_file():
-            config: Path | None = record
-        else:
-            _, _, config = resolve_model(path)
-        seed = _load_yaml(config).get("seed", k) if config is not None else k
-        member = model_spec(f"{name}/s{seed}", path)
+        try:
+            if (Path(path) / SCHEDULE_FILE).is_file():
+                seed = read_schedule(path)[2].get("seed")
+            else:
+                cfg = find_model(path).config
+                seed = cfg.seed if cfg is not None else None
+        except RunFolderError as exc:
+            raise BenchmarkError(str(exc)) from None
+        member = model_spec(f"{name}/s{k if seed is None else seed}", path)
         member.group = name
         specs.append(member)
     env = {repr(sorted(s.env_kwargs.items())) for s in specs}

@@ -327,6 +327,12 @@ def get_dotted(data: Mapping[str, Any], key: str) -> Any:
 
 def _fmt(value: Any) -> str:
     if isinstance(value, float):
+        # Three digits, more where they are needed to show the value itself (512.5, not 512);
+        # long fractions (a search's draws) keep three.
+        for digits in (3, 4, 5, 6):
+            text = f"{value:.{digits}g}"
+            if float(text) == value:
+                return text
         return f"{value:.3g}"
     if isinstance(value, (list, tuple)):
         return "-".join(_fmt(v) for v in value)
@@ -453,26 +459,33 @@ def _canonical(obj: Any) -> str:
 
 
 def _search_corners(space: Mapping[str, Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """The low and the high end of every dimension: what the checks try of a search space."""
+    """What the checks try of a search space: the low and the high end of every dimension,
+    and every value of each choice (with the other dimensions at their low end)."""
     low, high = {}, {}
     for key, spec in space.items():
         ((_kind, args),) = spec.items()
         low[key], high[key] = (args[0], args[-1])
-    return [low, high]
+    corners = [low, high]
+    for key, spec in space.items():
+        ((kind, args),) = spec.items()
+        if kind == "choice":
+            corners += [{**low, key: value} for value in args[1:-1]]
+    return corners
 
 
 def check_entry(sweep: Sweep, base: Mapping[str, Any], entry: Mapping[str, Any], what: str) -> None:
     """train.py's own checks (agents.training.resolve) of one configuration, given as the
     trials give it (``--set`` over the file's entry ``base``); writes nothing."""
-    from .training import TrainArgs, resolve
+    from .training import TrainArgs, check_model, resolve
 
     try:
         overrides = overrides_for(base, entry)
-        resolve(
+        cfg = resolve(
             TrainArgs(
                 algo=sweep.algo, env_id=sweep.env_id, config=sweep.config, overrides=overrides
             )
         )
+        check_model(cfg)  # the algorithm takes every value, as the trial would build it
     except (ValueError, FileNotFoundError, SweepError) as exc:
         raise SweepError(f"{sweep.source}: {what}: {' '.join(str(exc).split())}") from None
 

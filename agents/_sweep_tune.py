@@ -123,7 +123,9 @@ def _check_run_config(
     # All of the algorithm's hyperparameters, not only those swept: the hyperparameter file
     # is read again by every trial.
     wanted = {k: v for k, v in entry.items() if k not in RUN_KEYS}
-    if _canonical(plain(cfg.get("hyperparams"))) != _canonical(plain(wanted)):
+    # Compared as values: train.py records a whole number given as a float (2.048e3) as the
+    # integer the algorithm takes.
+    if plain(cfg.get("hyperparams")) != plain(wanted):
         raise TrialError(
             f"{run}/config.yml records the hyperparameters {cfg.get('hyperparams')!r}, the "
             f"sweep asked for {wanted!r}: was the hyperparameter file changed since the sweep "
@@ -370,15 +372,17 @@ def prepare_out(out: Path, plan: Mapping[str, Any]) -> bool:
         write_marker,
     )
 
+    from .runfolder import RunFolderError, check_creatable, read_json
+
     path = out / "sweep.json"
     if out.is_dir() and any(out.iterdir()):
         marker = read_marker(out)
         if marker is None or marker.get("kind") != SWEEP_KIND or not path.is_file():
             raise SweepError(f"--out {out} exists and is not a sweep folder; name a new folder")
         try:
-            stored = json.loads(path.read_text(encoding="utf-8"))
-        except ValueError:
-            raise SweepError(f"--out {out}: {path} is not valid JSON") from None
+            stored = read_json(path, f"--out {out}: the sweep record")
+        except RunFolderError as exc:
+            raise SweepError(str(exc)) from None
         if stored.get("hash") != plan_hash(plan):
             raise SweepError(
                 f"--out {out} holds another sweep ({stored.get('name')!r}, hash "
@@ -388,9 +392,12 @@ def prepare_out(out: Path, plan: Mapping[str, Any]) -> bool:
         return True
     try:
         check_output_folder(out, SWEEP_KIND, overwrite=False, protected=(REPO_ROOT,))
-    except (OutputFolderError, FileExistsError) as exc:
+        check_creatable(out)
+        out.mkdir(parents=True, exist_ok=True)
+    except (OutputFolderError, FileExistsError, RunFolderError) as exc:
         raise SweepError(str(exc)) from None
-    out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise SweepError(f"--out {out}: cannot make the folder: {exc.strerror or exc}") from None
     write_marker(out, SWEEP_KIND, tool=PROG)
     atomic_write_text(path, json.dumps({**plan, "hash": plan_hash(plan)}, indent=2) + "\n")
     return False

@@ -148,7 +148,6 @@ from ._benchmark_specs import (
     Range,
     Scenario,
     _lazy_class,
-    _load_yaml,
     _SB3Factory,
     make_scenario,
     model_spec,
@@ -207,6 +206,7 @@ __all__ = [
     "_safety",
     "benchmark",
     "benchmark_run",
+    "check_out",
     "episode_metrics",
     "group_rows",
     "main",
@@ -235,13 +235,29 @@ __all__ = [
 # -- the benchmark ------------------------------------------------------------------------------
 
 
-def prepare_out(out: Path, overwrite: bool) -> None:
-    """Create ``out``; refuse a non-empty folder unless ``overwrite`` (files are replaced)."""
+def check_out(out: Path, overwrite: bool) -> None:
+    """Check ``out`` as :func:`prepare_out` would use it; writes nothing. BenchmarkError (one
+    line) for a file, a folder under a file, a non-empty folder without ``overwrite`` or a
+    location that cannot be written."""
     if out.exists() and not out.is_dir():
         raise BenchmarkError(f"--out {out} exists and is not a folder")
     if out.is_dir() and any(out.iterdir()) and not overwrite:
         raise BenchmarkError(f"output folder {out} is not empty; pass --overwrite to replace")
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        check_creatable(out)
+    except RunFolderError as exc:
+        raise BenchmarkError(str(exc)) from None
+
+
+def prepare_out(out: Path, overwrite: bool) -> None:
+    """Create ``out``; refuse a non-empty folder unless ``overwrite`` (files are replaced)."""
+    check_out(out, overwrite)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BenchmarkError(
+            f"--out {out}: cannot make the folder: {exc.strerror or exc}"
+        ) from None
 
 
 @dataclass
@@ -429,23 +445,38 @@ def benchmark_run(
 ) -> str:
     """Benchmark a train.py run's best (else final) model against passive on its evaluation
     scenario; writes the outputs to ``out`` (default RUN/benchmark, replaced) and returns the
-    markdown table."""
+    markdown table. RUN's lock (agents.runfolder) is held while it writes RUN/benchmark (the
+    lock of ``out`` for another folder)."""
     run = Path(run_dir)
-    if (run / SCHEDULE_FILE).is_file():
-        return _benchmark_scheduled(run, episodes, seed, out, env_kwargs)
+    with hold(run if out is None else out, "agents.benchmark", "run folder"):
+        if (run / SCHEDULE_FILE).is_file():
+            return _benchmark_scheduled(run, episodes, seed, out, env_kwargs)
+        return _benchmark_one(run, episodes, seed, out, env_kwargs)
+
+
+def _benchmark_one(
+    run: Path,
+    episodes: int,
+    seed: int,
+    out: str | Path | None,
+    env_kwargs: Mapping[str, Any] | None,
+) -> str:
     config = run / "config.yml"
     if not config.is_file():
         raise BenchmarkError(f"{run} has no config.yml")
-    cfg = _load_yaml(config)
-    case = "ground" if str(cfg.get("env_id", "")).startswith("MaglevGround") else "bridge"
-    ev = dict(cfg.get("eval_env_kwargs") or cfg.get("env_kwargs") or {})
+    try:
+        cfg = read_config(config)
+    except RunFolderError as exc:
+        raise BenchmarkError(str(exc)) from None
+    case = "ground" if str(cfg.env_id or "").startswith("MaglevGround") else "bridge"
+    ev = dict(cfg.eval_env_kwargs or cfg.env_kwargs)
     defaults = TaskConfig()
     scenario = make_scenario(case, *(ev.get(k, getattr(defaults, k)) for k in SCENARIO_KEYS))
     # The run's evaluation crossing settings (gap limit, reward weights, ...) for every
     # controller; the model's sensing and actuation options come with its spec.
     base = {k: v for k, v in ev.items() if k not in (*SCENARIO_KEYS, *CONTROLLER_ENV_KEYS)}
     base.update(env_kwargs or {})
-    spec = sb3_spec(str(cfg.get("algo", "model")), run)
+    spec = sb3_spec(cfg.algo, run)
     out_path = Path(out) if out is not None else run / "benchmark"
     result = benchmark(
         [passive_spec(), spec],
@@ -473,11 +504,9 @@ def _benchmark_scheduled(
 ) -> str:
     """benchmark_run of a scheduled run folder: the schedule against passive, skyhook and LQG
     on the plan's scenarios (default: the benchmark's default scenarios)."""
-    from .scheduled import read_schedule
-
     try:
         _, _, record = read_schedule(run)
-    except ValueError as exc:
+    except RunFolderError as exc:
         raise BenchmarkError(str(exc)) from None
     scenarios = parse_scenarios(record.get("scenarios") or DEFAULT_SCENARIOS)
     specs = [*parse_controllers("passive,skyhook,lqr"), scheduled_spec("scheduled", run)]
@@ -587,10 +616,22 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise BenchmarkError(f"--seed must be >= 0, got {args.seed}")
         scenarios = _scenarios_of(args)
         specs = parse_controllers(args.controllers)
-        prepare_out(args.out, args.overwrite)
-    except BenchmarkError as exc:
+        check_out(args.out, args.overwrite)
+        with hold(args.out, "agents.benchmark"):  # one benchmark at a time writes --out
+            prepare_out(args.out, args.overwrite)
+            return _run(args, specs, scenarios, prog, argv_list)
+    except (BenchmarkError, RunFolderError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
+
+
+def _run(
+    args: argparse.Namespace,
+    specs: list[ControllerSpec],
+    scenarios: list[Scenario],
+    prog: str,
+    argv_list: list[str],
+) -> int:
     if any(isinstance(s.make, _SB3Factory) for s in specs):
         import torch
 

@@ -285,6 +285,8 @@ def _require_tune(plan: Mapping[str, Any]) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from .runfolder import RunFolderError, check_creatable, hold
+
     args = _parser().parse_args(argv)
     argv_list = list(sys.argv[1:] if argv is None else argv)
     command = " ".join([PROG, *argv_list])
@@ -303,10 +305,25 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         _require_tune(plan)
         out = args.out if args.out is not None else Path("runs") / "sweeps" / sweep.name
-        resumed = prepare_out(out, plan)
-    except SweepError as exc:
+        check_creatable(out)
+        # One driver at a time: a second one on the same --out (a resume while the sweep
+        # still runs) is refused.
+        with hold(out, PROG):
+            resumed = prepare_out(out, plan)
+            return _run(plan, out, args, command, start, resumed)
+    except (SweepError, RunFolderError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
+
+
+def _run(
+    plan: dict[str, Any],
+    out: Path,
+    args: argparse.Namespace,
+    command: str,
+    start: float,
+    resumed: bool,
+) -> int:
     if resumed:
         print(f"[sweep] {out} was started before: resuming", flush=True)
     records, failures, unfinished = run_sweep(

@@ -776,8 +776,17 @@ def _inside_live(folder: Path) -> bool:
     return any(_locked_by_other(f) for f in (folder, *folder.parents) if f.name)
 
 
+def _in_tool_folder(folder: Path) -> bool:
+    """Whether ``folder`` is or lies inside a folder that a tool marked (maglev_env.fileio)."""
+    folder = _absolute(folder)
+    return any((f / MARKER).is_file() for f in (folder, *folder.parents))
+
+
 def _temp_files(folder: Path) -> list[Leftover]:
-    """Temporary files of atomic writes cut short, in a folder no live process writes."""
+    """Temporary files of atomic writes cut short, in a tool's folder no live process writes
+    (a user's folder is never touched)."""
+    if not _in_tool_folder(folder):
+        return []
     found = []
     try:
         entries = sorted(folder.iterdir())

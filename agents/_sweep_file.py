@@ -15,8 +15,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from . import dotted
 from .benchmark import plain
 
@@ -258,12 +256,12 @@ def load_sweep(path: str | Path) -> Sweep:
     path = Path(path)
     if not path.is_file():
         raise SweepError(f"sweep file {path} does not exist")
+    from .runfolder import RunFolderError, read_yaml
+
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise SweepError(
-            f"sweep file {path} is not valid YAML: {' '.join(str(exc).split())}"
-        ) from None
+        data = read_yaml(path, "sweep file")
+    except RunFolderError as exc:
+        raise SweepError(str(exc)) from None
     return parse_sweep(data, f"sweep file {path}", path.stem, path.parent)
 
 

@@ -16,7 +16,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from ._sweep_file import (
     PROG,
@@ -100,9 +99,13 @@ def _check_run_config(
     seed: int,
 ) -> dict[str, Any]:
     """The run's config.yml must record what the trial asked for."""
+    from .runfolder import RunFolderError, read_mapping
     from .training import RUN_KEYS
 
-    cfg = yaml.safe_load((run / "config.yml").read_text(encoding="utf-8"))
+    try:
+        cfg = read_mapping(run / "config.yml", "the trial's run configuration")
+    except RunFolderError as exc:
+        raise TrialError(str(exc)) from None
     expected: dict[str, Any] = {
         "algo": plan["algo"],
         "env_id": plan["env_id"],
@@ -185,10 +188,14 @@ def train_and_score(
         )
     except (ValueError, FileNotFoundError, SweepError) as exc:
         raise TrialError(f"hyperparameter file: {exc}") from None
+    from .runfolder import lock_owner
+
+    owner = lock_owner(run := folder / "run")
+    if owner is not None:  # never remove a run that a train.py still writes
+        raise TrialError(f"{run} is being written by {owner}")
     if folder.exists():
         shutil.rmtree(folder)
     folder.mkdir(parents=True)
-    run = folder / "run"
     log = folder / "train.log"
     started = time.time()
     env = {**os.environ, **THREAD_ENV}
@@ -205,7 +212,12 @@ def train_and_score(
         raise TrialError(f"train.py exited with status {rc} ({_last_line(log)}); log: {log}")
     process_s = time.time() - started
     _check_run_config(run, plan, entry, params, seed)
-    training = json.loads((run / "training.json").read_text(encoding="utf-8"))
+    from .runfolder import RunFolderError, read_json
+
+    try:
+        training = read_json(run / "training.json", "the trial's training record")
+    except RunFolderError as exc:
+        raise TrialError(str(exc)) from None
     rows = _score(plan, run, folder / "benchmark")
     record = {
         "key": key,

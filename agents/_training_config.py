@@ -118,20 +118,9 @@ def load_hyperparams(algo: str, env_id: str, path: Path | None = None) -> dict[s
     path = Path(path) if path is not None else HYPERPARAMS_DIR / f"{algo}.yml"
     if not path.is_file():
         raise FileNotFoundError(f"hyperparameter file {path} does not exist")
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise ValueError(f"hyperparameter file {path} is not UTF-8 text") from None
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise ValueError(
-            f"hyperparameter file {path} is not valid YAML: {exc.problem or exc}{where}"
-        ) from None
-    except yaml.YAMLError as exc:
-        raise ValueError(
-            f"hyperparameter file {path} is not valid YAML: {_one_line(str(exc))}"
-        ) from None
+    from .runfolder import read_yaml
+
+    data = read_yaml(path, "hyperparameter file")  # one-line ValueError for a bad file
     if data is None:
         data = {}
     if not isinstance(data, dict):

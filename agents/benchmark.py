@@ -12,12 +12,17 @@ Controllers (``--controllers``, comma separated):
 - ``lqr``: ``agents.lqr.LQGController`` (observer on the sensors observation);
 - ``lqr-full``: ``agents.lqr.LQRController`` on ``observation="full"`` (full state);
 - ``NAME=PATH``: a Stable-Baselines3 model. PATH is a run folder of ``train.py`` (its
-  best_model.zip, else final_model.zip, else interrupted_model.zip, with vecnormalize.pkl) or a
-  model .zip (vecnormalize.pkl and config.yml are taken from its folder when there). The
+  best_model.zip, else final_model.zip, else interrupted_model.zip, with vecnormalize.npz or
+  .pkl) or a model .zip (vecnormalize and config.yml are taken from its folder when there; a
+  checkpoint ``RUN/checkpoints/ALGO_N_steps.zip`` takes RUN's config.yml and the normaliser
+  saved with it, ``ALGO_vecnormalize_N_steps``). A config.yml that says the observations were
+  normalised, with no normaliser found, is an error, as is a config.yml that does not read or
+  check (agents.runfolder); the residual base and the shield come from it. The
   control and observation options of the run's ``env_kwargs`` in config.yml (control,
   observation, sensor_noise_std, history, force_limit_fraction, control_dt) make its
-  environment; everything else about the crossing is the benchmark's. Several training seeds
-  of one configuration: ``NAME=PATH1+PATH2+...`` or a glob (``NAME=runs/ppo_seed*``); each
+  environment; everything else about the crossing is the benchmark's. PATH is taken as
+  written; a pattern must be asked for: ``glob:PATTERN``. Several training seeds
+  of one configuration: ``NAME=PATH1+PATH2+...`` or ``NAME=glob:runs/ppo_seed*``; each
   model runs as ``NAME/sK`` (K its training seed) and the row ``NAME`` holds the mean over
   them, with a 95 % bootstrap interval over the seeds of the Wk-RMS and of its reduction
   (``rliable``'s percentile bootstrap, 5000 resamples).
@@ -84,7 +89,8 @@ passive) of those means (positive: quieter than passive); ``passive_gap_terminat
 when the reference itself is (partly) a part run.
 
 Outputs in ``--out`` (default benchmark_out/; a non-empty folder needs ``--overwrite``, which
-replaces the files named here and leaves others): results.md, results.csv, results.json,
+replaces the files named here and leaves others; one benchmark at a time holds its lock, see
+agents.runfolder): results.md, results.csv, results.json,
 awk_bars.png, psd_vertical.png, timeseries_headline.png. ``--json`` prints the rows to stdout.
 """
 

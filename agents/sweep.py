@@ -56,7 +56,9 @@ benchmark in ``benchmark/`` and ``result.json`` once the trial is done),
 ``results.md`` / ``results.csv`` / ``results.json`` and ``reduction.png``; Tune's experiment
 state goes to ``--storage`` (default OUT/tune).
 
-Ctrl-C stops the sweep (the tables of the finished trials are written, exit status 130); the
+One driver at a time writes an output folder: it holds the folder's lock (agents.runfolder),
+and a second one on the same ``--out`` (a resume while the sweep still runs) is refused in one
+line. Ctrl-C stops the sweep (the tables of the finished trials are written, exit status 130); the
 same command started again resumes it (``Tuner.restore``): finished trials are not rerun, the
 interrupted ones start again. A finished trial's ``result.json`` is also reused by any later
 attempt of the same trial. On a cluster (``--address``), the code is shipped to the workers

@@ -7,7 +7,9 @@ A run folder holds everything needed to reuse and to reproduce the run:
 - ``tb/``: tensorboard logs; ``monitor.csv``: every training episode in SB3's Monitor format
   (VecMonitor's file: ``stable_baselines3.common.monitor.load_results(RUN)`` reads it, so do
   SB3's and the zoo's plotting tools);
-- ``checkpoints/``: periodic model checkpoints;
+- ``checkpoints/``: periodic model checkpoints (``ALGO_N_steps.zip``), each with the
+  normaliser of that moment (``ALGO_vecnormalize_N_steps.npz`` and ``.pkl``), saved first so
+  that a checkpoint on disk always has its own;
 - ``best_model.zip``: the best model by periodic evaluation on held-out seeds (the same
   crossings at every evaluation), and
   ``evaluations.npz``: the evaluation history;
@@ -30,10 +32,12 @@ temporary file renamed over the old one), so an interrupted run never leaves a t
 ``monitor.csv`` alone is appended to, a flushed line as each episode ends (SB3's writer), so a
 run that is killed keeps its finished episodes. A
 new run folder is written in place; an existing one replaced with ``overwrite`` is only
-replaced at the end: the new run is written to a hidden folder beside it and swapped in, so a
-run that fails leaves the previous one intact. SIGINT (Ctrl-C) and SIGTERM stop the training
-at the next step, save the model so far and raise :class:`TrainingInterrupted`; further signals
-are ignored until everything is saved.
+replaced at the end: the new run is written to a hidden folder beside it, checked (its
+config.yml reads, its model zip is whole, its normaliser loads) and swapped in, so a run that
+fails leaves the previous one intact. The run folder is locked (agents.runfolder) from the
+checks to the end: another train.py, publish or benchmark that would write it is refused.
+SIGINT (Ctrl-C) and SIGTERM stop the training at the next step, save the model so far and
+raise :class:`TrainingInterrupted`; further signals are ignored until everything is saved.
 
 Seeds: the training vehicles are seeded ``seed + i``; evaluation uses ``seed + 10_000``; the
 benchmark (agents.benchmark) uses seeds from 1_000_000, never used here.

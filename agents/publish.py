@@ -111,9 +111,11 @@ def publish(
     checks, a locked folder) with ``dest`` as it was; nothing is written before the checks of
     the arguments and of RUN's files pass.
     """
-    from .benchmark import BenchmarkError, parse_scenarios
+    from .benchmark import BUILTIN, BenchmarkError, parse_scenarios
 
     run, dest = Path(run), Path(dest)
+    if name is not None and name in BUILTIN:
+        raise ValueError(f"--name {name!r} is reserved for the built-in controller")
     if not isinstance(episodes, int) or isinstance(episodes, bool) or episodes < 1:
         raise ValueError(f"--episodes must be an integer >= 1, got {episodes!r}")
     try:
@@ -160,7 +162,6 @@ def _check_copy(
     """Check the staged copy ``tmp`` of DEST and write its benchmark into it: every run in it
     reads back whole, the model loads, and the benchmark runs it in every scenario."""
     from .benchmark import (
-        BUILTIN,
         BenchmarkError,
         benchmark,
         model_spec,
@@ -178,8 +179,6 @@ def _check_copy(
         else:
             check_run(tmp)
             label = name or read_config(tmp / CONFIG_FILE).algo
-        if label in BUILTIN:
-            raise BenchmarkError(f"--name {label!r} is reserved for the built-in controller")
         # Loads the model(s) and normaliser(s) now.
         specs = [*parse_controllers("passive,skyhook,lqr"), model_spec(label, tmp)]
     except (RunFolderError, BenchmarkError) as exc:

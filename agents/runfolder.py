@@ -651,15 +651,16 @@ def hold(folder: str | os.PathLike[str], tool: str, option: str = "--out") -> It
     finally:
         held.count -= 1
         if held.count == 0:
-            if _SCOPES:
-                _SCOPES[-1].add(key)
-            else:
+            if not _SCOPES:
                 _release(_HELD.pop(key))
+            elif not any(key in scope for scope in _SCOPES):
+                _SCOPES[-1].add(key)  # kept by the innermost scope (an outer one keeps its own)
 
 
 @contextlib.contextmanager
 def lock_scope() -> Iterator[None]:
-    """Keep every lock taken inside the block until the block ends."""
+    """Keep the locks taken inside the block until the block ends (then release them): a lock
+    that an outer scope already keeps stays with it."""
     _SCOPES.append(set())
     try:
         yield
@@ -667,10 +668,7 @@ def lock_scope() -> Iterator[None]:
         for key in _SCOPES.pop():
             held = _HELD.get(key)
             if held is not None and held.count == 0:
-                if _SCOPES:
-                    _SCOPES[-1].add(key)
-                else:
-                    _release(_HELD.pop(key))
+                _release(_HELD.pop(key))
 
 
 def lock_owner(folder: str | os.PathLike[str]) -> Owner | None:

@@ -252,9 +252,11 @@ def default_out(plan: Plan, seed: int) -> Path:
 
 
 def _train_one(args: Any) -> str:
+    from .runfolder import lock_scope
     from .training import train
 
-    return str(train(args))
+    with lock_scope():  # the expert's lock goes when it is trained, even inside train.py's scope
+        return str(train(args))
 
 
 def check_scheduled_out(out: Path, overwrite: bool) -> bool:

@@ -328,6 +328,22 @@ def test_train_overwrite_swaps_in_only_a_run_that_reads_back_whole(
     assert len(kept) == 1 and kept[0].name.startswith(".run.partial-")
 
 
+def test_schedule_overwrite_replaces_the_folder_once_the_new_run_checks(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], no_threads: None
+) -> None:
+    out = tmp_path / "sched"
+    argv = [*SHORT, "--schedule", str(_plan(tmp_path)), "--out", str(out), "--jobs", "1"]
+    assert train_main([*argv, "--seed", "4"]) == 0, capsys.readouterr().err
+    assert train_main([*argv, "--seed", "5", "--overwrite"]) == 0, capsys.readouterr().err
+    assert yaml.safe_load((out / "schedule.yml").read_text())["seed"] == 5
+    for name in ("calm", "windy"):
+        assert yaml.safe_load((out / "experts" / name / "config.yml").read_text())["seed"] == 5
+    # No lock, partial or old folder left, here or in the experts' folder.
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.yml", "sched"]
+    assert not [p for p in out.rglob(".*") if p.name != MARKER]
+    assert runfolder.leftovers(tmp_path) == []
+
+
 # -- 3. every value checked before anything trains or is written -------------------------------
 
 
@@ -357,6 +373,15 @@ def test_a_bad_set_value_is_refused_before_anything_is_written(
     assert train_main([*SHORT, "--out", str(run), "--overwrite", "--set", value]) == 2
     assert needle in _one_line(capsys.readouterr().err)
     assert _snapshot(run) == before and sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+def test_publish_refuses_a_reserved_name_before_anything_is_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    good = _run(tmp_path / "good")
+    assert publish_main([str(good), str(tmp_path / "dest"), "--name", "lqr", *QUICK]) == 2
+    assert "reserved" in _one_line(capsys.readouterr().err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["good"]
 
 
 def test_whole_numbers_given_as_floats_are_taken_as_integers() -> None:

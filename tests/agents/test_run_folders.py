@@ -8,6 +8,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -147,7 +148,8 @@ def test_overwrite_of_a_run_that_train_py_still_writes_is_refused(tmp_path: Path
     env = {**os.environ, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
     base = [sys.executable, "train.py", "--n-envs", "2", "--no-benchmark", "--no-progress"]
     live = tmp_path / "live1"
-    first_args = ["--env-id", "MaglevGround-v0", "--total-timesteps", "6000", "--seed", "1"]
+    # Long enough to be still training whatever the machine's load; stopped with SIGTERM.
+    first_args = ["--env-id", "MaglevGround-v0", "--total-timesteps", "10000000", "--seed", "1"]
     second_args = ["--env-id", "MaglevGround-v1", "--total-timesteps", "2048", "--seed", "2"]
     first = subprocess.Popen(
         [*base, *first_args, "--out", str(live)],
@@ -169,19 +171,21 @@ def test_overwrite_of_a_run_that_train_py_still_writes_is_refused(tmp_path: Path
             text=True,
             timeout=240,
         )
+        assert first.poll() is None  # the first run was writing all along
         assert second.returncode == 2
         line = _one_line(second.stderr)
         assert f"is being written by train.py (pid {first.pid}" in line, line
+        first.send_signal(signal.SIGTERM)
         _, first_err = first.communicate(timeout=240)
     finally:
         if first.poll() is None:
             first.kill()
             first.wait()
-    assert first.returncode == 0, first_err[-2000:]
-    # The first run is whole and its own: its config, episodes and models.
+    assert first.returncode == 143, first_err[-2000:]
+    # The first run is whole and its own: its config, episodes, model and normaliser.
     cfg = yaml.safe_load((live / "config.yml").read_text())
     assert (cfg["env_id"], cfg["seed"]) == ("MaglevGround-v0", 1)
-    assert (live / "monitor.csv").is_file() and (live / "final_model.zip").is_file()
+    assert (live / "monitor.csv").is_file() and (live / "interrupted_model.zip").is_file()
     runfolder.check_run(live)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["live1"]  # no lock or partial left
 

@@ -39,6 +39,7 @@ CONTROLLER_ENV_KEYS = (
     "force_limit_fraction",
     "control_dt",
     "estimator_deck",
+    "deck_observer",
 )
 OUTPUT_FILES = (
     "results.md",

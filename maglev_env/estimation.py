@@ -393,6 +393,7 @@ class StateEstimator:
             config,
             observation="sensors",
             history=1,
+            deck_observer=False,
             speed_kmh=config.estimator_speed_kmh,
             wind_speed=config.estimator_wind_speed,
         )

@@ -49,6 +49,7 @@ from typing import Any
 import numpy as np
 
 from .arrays import BoolArray, FloatArray, IndexArray
+from .deck import DeckObserver
 from .physics.bridge import ModalBridge
 from .physics.engine import CrossingEngine, validate_member
 from .physics.metrics import OnlineWeighting
@@ -73,6 +74,8 @@ OBSERVATION_MODES = ("sensors", "full", "estimate")
 # gap sensor's 0 .. 2 x nominal gap (contact at the lower end).
 GAP_SCALE_M = 0.005
 GAP_RATE = (0.05, 0.5)  # m/s
+DECK_DISP = (0.1, 1.0)  # m: the observer's deck deflection (some 0.25 m peak to peak)
+DECK_RATE = (0.05, 1.0)  # m/s
 LATERAL_GAP = (0.005, 0.02)  # m
 BOGIE_ACC = (5.0, 50.0)  # m/s^2
 CABIN_ACC = (1.0, 10.0)  # m/s^2
@@ -139,6 +142,12 @@ class TaskConfig:
             vehicle's descent with the sagging deck for suspension motion. Meant for the
             bridge; on the rigid guideway it is allowed but pointless (a state nothing
             excites, which costs LQG 10 % of Wk there).
+        deck_observer: append to the "estimate" observation the on-board observer of the
+            deck's motion (:mod:`maglev_env.deck`: the bridge's modal equations driven by the
+            vehicle's own magnet forces, from the measured gaps, gap rates and applied
+            action): ``est_deck``, the deck's vertical displacement under each vertical
+            magnet (m, scale 0.1 m), and ``est_deck_rate``, its rate (m/s, scale 0.05 m/s);
+            zero on the rigid guideway. Default False. Needs observation "estimate".
         sensor_noise_std: standard deviation of Gaussian noise on the scaled sensor channels.
         history: number of past observations stacked (1 = the current one only).
         physics_dt: Newmark step (s); must divide control_dt.
@@ -190,12 +199,13 @@ class TaskConfig:
     estimator_speed_kmh: float = 100.0
     estimator_wind_speed: float = 20.0
     estimator_deck: bool = False
+    deck_observer: bool = False
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
 
     def __post_init__(self) -> None:
         from .physics.params import MAX_SPEED_KMH, MIN_SPEED_KMH, is_number
 
-        for flag in ("on_bridge", "terminate_on_band_exit", "estimator_deck"):
+        for flag in ("on_bridge", "terminate_on_band_exit", "estimator_deck", "deck_observer"):
             if not isinstance(getattr(self, flag), bool):
                 raise ValueError(f"{flag} must be True or False, got {getattr(self, flag)!r}")
         if not isinstance(self.simulation, SimulationConfig):
@@ -251,6 +261,11 @@ class TaskConfig:
         ):
             raise ValueError(f"history must be an integer in [1, 64], got {history!r}")
         object.__setattr__(self, "history", int(history))
+        if self.deck_observer and self.observation != "estimate":
+            raise ValueError(
+                f"deck_observer needs observation='estimate' (its channels follow the "
+                f"estimate's), got observation={self.observation!r}"
+            )
         if self.observation == "estimate" and self.history != 1:
             raise ValueError(
                 f"history must be 1 with observation='estimate' (the filter state carries the "
@@ -365,6 +380,9 @@ def estimate_groups(config: TaskConfig) -> list[tuple[str, int, float, float, fl
     for name, kind in (("wk_state", "Wk"), ("wd_state", "Wd")):
         size = 2 * weighting_sos(kind, 1.0 / config.control_dt).shape[0]
         out.append((name, size, scale, -limit, limit, False))
+    if config.deck_observer:
+        out.append(("est_deck", 6, DECK_DISP[0], -DECK_DISP[1], DECK_DISP[1], False))
+        out.append(("est_deck_rate", 6, DECK_RATE[0], -DECK_RATE[1], DECK_RATE[1], False))
     return out
 
 
@@ -531,17 +549,21 @@ class SuspensionTask:
         self._extra_low = np.concatenate([np.full(g[1], g[3] / g[2]) for g in extra] or [[]])
         self._extra_high = np.concatenate([np.full(g[1], g[4] / g[2]) for g in extra] or [[]])
         self.estimator = None
+        self.deck: DeckObserver | None = None
         if n_extra:
             from .estimation import StateEstimator
 
             frame = {k: v for k, v in layout.items() if v[1] <= self.obs_size}
             self.estimator = StateEstimator(self.config, self.batch, frame)
             self._wk_scale = 1.0 / WEIGHTING_STATE[0]
+            if self.config.deck_observer:
+                self.deck = DeckObserver(self.engine.system, self.config.control_dt)
             assert (
                 self.obs_size
                 + self.estimator.size
                 + self.wk.state[:, :, 0].size
                 + (self.wd.state[:, :, 0].size)
+                + (0 if self.deck is None else 2 * self.nc)
                 == self.observation_size
             )
 
@@ -561,7 +583,36 @@ class SuspensionTask:
         wk = self.wk.state[..., rows].reshape(-1, obs.shape[0]).T * self._wk_scale
         wd = self.wd.state[..., rows].reshape(-1, obs.shape[0]).T * self._wk_scale
         limit = WEIGHTING_STATE[1] * self._wk_scale
-        return np.hstack([obs, est, np.clip(wk, -limit, limit), np.clip(wd, -limit, limit)])
+        parts = [obs, est, np.clip(wk, -limit, limit), np.clip(wd, -limit, limit)]
+        if self.deck is not None:
+            parts.extend(self._deck_channels(obs, members))
+        return np.hstack(parts)
+
+    def _deck_channels(self, obs: FloatArray, members: IndexArray | None) -> list[FloatArray]:
+        """The deck observer's channels of ``members`` (default all: a control step, which
+        advances it; given members are starting an episode, which restarts theirs)."""
+        deck, engine, lay = self.deck, self.engine, self.observation_layout
+        assert deck is not None
+        nc = self.nc
+
+        def channel(name: str) -> FloatArray:
+            start, stop, scale = lay[name]
+            return obs[:, start:stop] * scale
+
+        control = channel("prev_action")[:, :nc] * self.force_limit_n
+        force = deck.forces(channel("gap")[:, :nc], channel("gap_rate")[:, :nc], control, members)
+        x_end = engine.position(members)  # the vehicle's odometry
+        if members is None:
+            deck.step(x_end - engine.speed * self.config.control_dt, x_end, force)
+        else:
+            deck.reset(members, force)
+        disp, rate = deck.under_magnets(x_end, members)
+        d_scale, d_lim = DECK_DISP
+        r_scale, r_lim = DECK_RATE
+        return [
+            np.clip(disp / d_scale, -d_lim / d_scale, d_lim / d_scale),
+            np.clip(rate / r_scale, -r_lim / r_scale, r_lim / r_scale),
+        ]
 
     # -- episodes -------------------------------------------------------------------------------
 

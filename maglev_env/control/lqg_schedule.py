@@ -72,10 +72,12 @@ def _lqg_gains(
 
 
 REGIME_DESIGNS: tuple[RegimeDesign, ...] = (
-    RegimeDesign("calm", 1.0, 0.0, _lqg_gains()),
-    RegimeDesign("light", 3.5, 6.0, _lqg_gains()),
-    RegimeDesign("moderate", 9.0, 14.0, _lqg_gains()),
-    RegimeDesign("strong", 18.0, 25.0, _lqg_gains()),
+    # One soft design in calm air; in wind a band-holding main design (gap_scale 30) blended
+    # with a ride design, softer in light wind.
+    RegimeDesign("calm", 1.0, 0.0, _lqg_gains(gap_scale=1.0, ride_gap_scale=None)),
+    RegimeDesign("light", 3.5, 6.0, _lqg_gains(gap_scale=30.0, ride_gap_scale=1.0)),
+    RegimeDesign("moderate", 9.0, 14.0, _lqg_gains(gap_scale=30.0, ride_gap_scale=3.0)),
+    RegimeDesign("strong", 18.0, 25.0, _lqg_gains(gap_scale=30.0, ride_gap_scale=3.0)),
 )
 """The regimes and their designs: the anchors of the learned four-expert schedule
 (agents/schedules/wind4.yml); the gains are the per-regime sweeps' choices
@@ -119,7 +121,7 @@ class ScheduledLQG:
         spec_anchors = tuple(anchors) if len(anchors) > 1 else (anchors[0], anchors[0] + 1.0)
         self.wind = WindSchedule(config, ScheduleSpec(spec_anchors, tau_s))
         self.layout = ObservationLayout.from_config(config)
-        sensors = replace(config, observation="sensors", history=1)
+        sensors = replace(config, observation="sensors", history=1, deck_observer=False)
         self.frame = _frame_size(sensors)
         self.speeds = speeds
         self.regimes = tuple(regimes)

@@ -49,7 +49,7 @@ def make_base(name: str, config: TaskConfig) -> Controller:
     ``observation="estimate"`` it reads the sensor channels (the estimate comes after them).
     """
     if config.observation == "estimate":
-        sensors = replace(config, observation="sensors", history=1)
+        sensors = replace(config, observation="sensors", history=1, deck_observer=False)
         return _Channels(make_base(name, sensors), _frame_size(sensors))
     frame_config = replace(config, history=1)
     base: Controller

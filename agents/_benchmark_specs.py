@@ -258,6 +258,13 @@ BUILTIN: dict[str, Callable[[], ControllerSpec]] = {
         "maglev_env.control.lqg_schedule.ScheduledLQG (LQG designs by speed and estimated "
         "crosswind), estimate",
     ),
+    "lqg-deck": lambda: ControllerSpec(
+        "lqg-deck",
+        _lazy_class("maglev_env.control.deck_lqg", "DeckSignalLQG"),
+        {"observation": "estimate", "deck_observer": True},
+        "maglev_env.control.deck_lqg.DeckSignalLQG (LQG measuring the deck observer's "
+        "signal), estimate with the deck observer",
+    ),
 }
 
 

@@ -271,7 +271,16 @@ NOISE_FLOOR: dict[str, float] = {
 }
 
 
-def design_kalman(config: TaskConfig, noise_scale: float = 1.0) -> KalmanFilter:
+# Noise floors of the deck observer's signal as a measurement of the filter's deck state
+# (design_kalman's deck_signal): what the observer leaves out (maglev_env.deck, measured in calm
+# air: 1-3 mm of deflection, 2-4 mm/s of rate) and the deck's slope along the vehicle, which
+# the one common deck state of the filter does not hold.
+DECK_SIGNAL_NOISE: dict[str, float] = {"deck_signal": 3e-3, "deck_signal_rate": 5e-3}
+
+
+def design_kalman(
+    config: TaskConfig, noise_scale: float = 1.0, deck_signal: bool = False
+) -> KalmanFilter:
     """Steady-state Kalman filter on the "sensors" channels of ``config``.
 
     State [q, q', rho, sigma, f_w (, d, d'), p] with p the cabin heave and sway velocities of
@@ -280,6 +289,10 @@ def design_kalman(config: TaskConfig, noise_scale: float = 1.0) -> KalmanFilter:
     rho_v' (+ d') - ez q' (with guidance the lateral ones with ey), bogie accelerations ez q''
     (instantaneous, with the previous action as feedthrough), cabin mean accelerations, roll /
     pitch / yaw rates.
+    With ``deck_signal`` (needs ``config.estimator_deck``) two more measurements follow: the deck
+    observer's deflection and rate under the vehicle (:mod:`maglev_env.deck`, the mean over the
+    vertical magnets), of the filter's deck states d and d', with the noise floors
+    DECK_SIGNAL_NOISE.
     Process noise: the rail rate, wind force (and deck) white noise of :func:`physical_model`,
     discretised exactly (Van Loan 1978, IEEE TAC 23(3), 395-404); measurement noise: the env's
     sensor_noise_std (scaled units times the channel scale) plus ``noise_scale`` times
@@ -346,10 +359,20 @@ def design_kalman(config: TaskConfig, noise_scale: float = 1.0) -> KalmanFilter:
     for r, dof in enumerate((ROLL, PITCH, YAW)):
         gyro[r, v.start + dof] = 1.0
     rows.append(("gyro", gyro, np.zeros((3, n_u))))
+    if deck_signal:
+        if not model.n_deck:
+            raise ValueError("deck_signal needs estimator_deck=True (the filter's deck state)")
+        for name, block_name in (("deck_signal", "deck"), ("deck_signal_rate", "deck_rate")):
+            row = np.zeros((1, n))
+            row[:, model.index(block_name)] = 1.0
+            rows.append((name, row, np.zeros((1, n_u))))
     c = np.vstack([r[1] for r in rows])
     d = np.vstack([r[2] for r in rows])
     std = []
     for name, rows_c, _ in rows:
+        if name in DECK_SIGNAL_NOISE:
+            std.append(np.full(rows_c.shape[0], noise_scale * DECK_SIGNAL_NOISE[name]))
+            continue
         scale = scales[name]
         sd = np.hypot(config.sensor_noise_std * scale, noise_scale * NOISE_FLOOR[name])
         std.append(np.full(rows_c.shape[0], sd))

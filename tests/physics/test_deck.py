@@ -136,3 +136,37 @@ def test_vector_members_follow_their_single_environments() -> None:
         obs_s, *_ = single.step(np.zeros(6))
     np.testing.assert_allclose(obs_v[1], obs_s, rtol=1e-12, atol=1e-12)
     assert np.abs(obs_s[-12:]).max() > 0.0
+
+
+def test_lqg_with_the_deck_signal_estimates_the_deck_and_needs_its_channels() -> None:
+    from maglev_env.control.deck_lqg import DeckSignalLQG
+
+    with pytest.raises(ValueError, match="deck_observer=True"):
+        DeckSignalLQG(TaskConfig(observation="estimate"))
+    env = MaglevBridgeEnv(
+        speed_kmh=140.0,
+        wind_speed=0.0,
+        observation="estimate",
+        deck_observer=True,
+        terminate_on_band_exit=False,
+    )
+    ctrl = DeckSignalLQG(env.task.config)
+    engine = env.task.engine
+    n = engine.system.n_bridge
+    obs, _ = env.reset(seed=1_000_001)
+    ctrl.reset()
+    est, true = [], []
+    while True:
+        obs, _, terminated, truncated, _ = env.step(ctrl.act(obs))
+        if terminated or truncated:
+            break
+        phi = engine.system.contact_shapes(engine.position())[0, :6]
+        true.append(float(np.mean(phi @ engine.state.u[0, :n])))
+        est.append(float(ctrl.states.arrays["x"][0, ctrl.kf.model.index("deck")][0]))
+    e, t = np.asarray(est), np.asarray(true)
+    on = t != 0.0
+    assert on.sum() > 500 and _rms(t[on]) > 0.05
+    # The filter's common deck state follows the deck's mean deflection under the magnets
+    # (measured: 13 mm against 111 mm r.m.s.; without the signal its deck state is 30-45 mm
+    # wrong, maglev_env.estimation's module docstring).
+    assert _rms(e[on] - t[on]) < 0.15 * _rms(t[on])

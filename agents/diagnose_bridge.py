@@ -30,6 +30,7 @@ from scipy.signal import welch
 from maglev_env.control import make_base
 from maglev_env.control.lqr import LQRController
 from maglev_env.control.skyhook import ObservationLayout, as_batch
+from maglev_env.deck import DeckObserver
 from maglev_env.envs import MaglevBridgeEnv
 from maglev_env.physics.iso2631 import weighted_rms, weighted_signal
 from maglev_env.physics.vehicle import HEAVE, PITCH, ROLL, SWAY
@@ -81,12 +82,37 @@ def crossing(
 
 
 class _DeckFollowingLQR(LQRController):
-    """Diagnosis only: the full-state LQR with its velocity feedback on q' - S rho_d', the deck's
-    true vertical rate rho_d' under the magnets read from ``env``'s simulator (an oracle)."""
+    """Diagnosis only: the full-state LQR with its velocity feedback on q' - S rho_d', rho_d'
+    the deck's vertical rate under the magnets: the simulator's true rate (an oracle), or with
+    ``observer`` the on-board deck observer's (:mod:`maglev_env.deck`, fed with the gaps and gap
+    rates the gap sensors measure and the applied action)."""
 
-    def __init__(self, env: MaglevBridgeEnv) -> None:
+    def __init__(self, env: MaglevBridgeEnv, observer: bool = False) -> None:
         super().__init__(env.task.config)
         self.env = env
+        self.observer = DeckObserver(env.task.engine.system, env.task.config.control_dt)
+        self.use_observer = observer
+        self._x_last: np.ndarray | None = None
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        super().reset(mask)
+        self._x_last = None
+
+    def _observed_rate(self, action_prev: np.ndarray) -> np.ndarray:
+        task = self.env.task
+        engine = task.engine
+        inp = engine.inputs(np.arange(1), engine.t.copy())
+        gap, rate = engine.gap_signals(inp)
+        control = np.zeros((1, 6))
+        control[:, : action_prev.size] = action_prev * task.force_limit_n
+        force = self.observer.forces(gap[:, :6], rate[:, :6], control)
+        x = engine.position()
+        if self._x_last is None:
+            self.observer.reset(np.arange(1), force)
+        else:
+            self.observer.step(self._x_last, x, force)
+        self._x_last = x.copy()
+        return self.observer.under_magnets(x)[1]
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         x, single = as_batch(obs, self.layout)
@@ -99,20 +125,29 @@ class _DeckFollowingLQR(LQRController):
         engine = self.env.task.engine
         n = engine.system.n_bridge
         rate = np.zeros_like(rho)
-        if n:
+        if self.use_observer:
+            rate[:, :6] = self._observed_rate(self.layout.get(x, "prev_action")[0])
+        elif n:
             phi = engine.system.contact_shapes(engine.position())[0, :6]
             rate[:, :6] = phi @ engine.state.v[0, :n]
         v_rel = v - rate @ self.rail_static_t
         return self._finish(self._control(s, q, v_rel, rho, mean_acc, gap), single)
 
 
-def full_state_acc(on_bridge: bool, follow_deck: bool, speed_kmh: float, seed: int) -> np.ndarray:
-    """Cabin heave acceleration per control step under the full-state LQR (``follow_deck``: the
-    oracle :class:`_DeckFollowingLQR`)."""
+def full_state_acc(
+    on_bridge: bool, follow_deck: str | None, speed_kmh: float, seed: int
+) -> np.ndarray:
+    """Cabin heave acceleration per control step under the full-state LQR (``follow_deck``:
+    :class:`_DeckFollowingLQR` on the deck's true rate, "oracle", or the deck observer's,
+    "observer")."""
     env = MaglevBridgeEnv(
         on_bridge=on_bridge, speed_kmh=speed_kmh, wind_speed=0.0, observation="full"
     )
-    ctrl = _DeckFollowingLQR(env) if follow_deck else LQRController(env.task.config)
+    ctrl = (
+        LQRController(env.task.config)
+        if follow_deck is None
+        else _DeckFollowingLQR(env, observer=follow_deck == "observer")
+    )
     engine, n, dt = env.task.engine, env.task.engine.system.n_bridge, env.task.config.control_dt
     obs, _ = env.reset(seed=seed)
     ctrl.reset()
@@ -145,7 +180,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument(
         "--full-state",
         action="store_true",
-        help="also the full-state LQR, and the oracle that follows the deck's true rate",
+        help="also the full-state LQR, and the same following the deck's rate: its true rate "
+        "(an oracle) and the on-board deck observer's",
     )
     args = p.parse_args(argv)
     if not 0.0 < args.speed <= 200.0:
@@ -176,10 +212,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                         f"{ev.std():.2e} of {v.std():.2e} ({100 * ev.std() / v.std():.0f} %)"
                     )
         if args.full_state:  # fs and case: those of the crossings above
-            for follow in (False, True) if on_bridge else (False,):
+            for follow in (None, "oracle", "observer") if on_bridge else (None,):
                 acc = full_state_acc(on_bridge, follow, args.speed, args.seed)
                 x = acc[int(SETTLE_S * fs) :]
-                label = f"{case} lqr-full{' (oracle)' if follow else ''} cabin"
+                label = f"{case} lqr-full{f' ({follow})' if follow else ''} cabin"
                 bands = " ".join(f"{band_rms(x, fs, lo, hi):.4f}" for lo, hi in BANDS_HZ)
                 print(f"{label:32s} {weighted_rms(x, fs, 'Wk'):.4f} | {bands}")
     return 0

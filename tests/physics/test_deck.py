@@ -170,3 +170,20 @@ def test_lqg_with_the_deck_signal_estimates_the_deck_and_needs_its_channels() ->
     # (measured: 13 mm against 111 mm r.m.s.; without the signal its deck state is 30-45 mm
     # wrong, maglev_env.estimation's module docstring).
     assert _rms(e[on] - t[on]) < 0.15 * _rms(t[on])
+
+
+def test_the_observers_deck_rate_recovers_most_of_the_oracles_gain() -> None:
+    # The full-state LQR with its velocity feedback relative to the deck's rate under the
+    # magnets (agents.diagnose_bridge): the observer's rate against the simulator's true one.
+    # Measured at 140 km/h, calm, seed 1,000,000: Wk 0.0530 without, 0.0497 with the true
+    # rate, 0.0505 with the observer's (76 % of the gain); at 60 km/h 86 %.
+    from agents.diagnose_bridge import full_state_acc
+    from maglev_env.physics.iso2631 import weighted_rms
+
+    wk = {
+        follow: weighted_rms(full_state_acc(True, follow, 140.0, 1_000_000), 100.0, "Wk")
+        for follow in (None, "oracle", "observer")
+    }
+    gain = wk[None] - wk["oracle"]
+    assert gain > 0.05 * wk[None]  # the oracle's gain is real
+    assert wk[None] - wk["observer"] > 0.6 * gain

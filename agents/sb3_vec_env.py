@@ -44,6 +44,12 @@ class MaglevSB3VecEnv(VecEnv):
         reseed: if given, every ``reset()`` seeds the members ``reseed + i`` again, so that
             repeated evaluations run the same crossings (the autoresets within go on from
             those generators).
+        reseed_stream: with ``reseed``, every ``reset()`` draws the members' crossings in turn
+            from one generator seeded ``reseed`` instead: member i starts the crossing that a
+            single environment seeded ``reseed`` runs (i + 1)-th, one after the other, so that
+            ``num_envs`` members run a sequential evaluation's crossings all at once (the
+            same crossings as long as the steps draw nothing from the generator: without
+            sensor noise). Later autoresets go on from that generator.
         **kwargs: the environment arguments of :class:`maglev_env.envs.MaglevBridgeEnv`.
     """
 
@@ -57,6 +63,7 @@ class MaglevSB3VecEnv(VecEnv):
         residual_scale: float = 1.0,
         shield: Any = None,
         reseed: int | None = None,
+        reseed_stream: bool = False,
         **kwargs: Any,
     ) -> None:
         if not (isinstance(num_envs, int) and num_envs >= 1):
@@ -65,6 +72,7 @@ class MaglevSB3VecEnv(VecEnv):
         self.pipeline = ActionPipeline(self.task.config, base, residual_scale, shield)
         self.residual_scale = self.pipeline.residual_scale
         self.reseed = reseed
+        self.reseed_stream = bool(reseed_stream)
         low, high = self.task.observation_bounds()
         obs_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         act_space = spaces.Box(-1.0, 1.0, (self.task.n_actions,), dtype=np.float32)
@@ -104,7 +112,11 @@ class MaglevSB3VecEnv(VecEnv):
         return obs
 
     def reset(self) -> np.ndarray:
-        if self.reseed is not None:
+        if self.reseed is not None and self.reseed_stream:
+            stream = np.random.default_rng(self.reseed)
+            self.rngs = [stream] * self.num_envs
+            self._seeds = [None] * self.num_envs  # _rng keeps the shared generator
+        elif self.reseed is not None:
             self.seed(self.reseed)
         obs = np.stack([self._reset_member(i) for i in range(self.num_envs)])
         self._reset_seeds()

@@ -39,8 +39,10 @@ checks to the end: another train.py, publish or benchmark that would write it is
 SIGINT (Ctrl-C) and SIGTERM stop the training at the next step, save the model so far and
 raise :class:`TrainingInterrupted`; further signals are ignored until everything is saved.
 
-Seeds: the training vehicles are seeded ``seed + i``; evaluation uses ``seed + 10_000``; the
-benchmark (agents.benchmark) uses seeds from 1_000_000, never used here.
+Seeds: the training vehicles are seeded ``seed + i``; evaluation uses ``seed + 10_000`` (its
+crossings drawn in turn from that one generator, then run side by side as the members of one
+vector environment); the benchmark (agents.benchmark) uses seeds from 1_000_000, never used
+here.
 """
 
 from __future__ import annotations
@@ -53,9 +55,10 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import Any, cast
 
 import gymnasium
 import numpy as np
@@ -122,9 +125,11 @@ __all__ = [
     "check_model",
     "check_out",
     "default_out",
+    "evaluate_members",
     "format_override",
     "learning_curve",
     "load_hyperparams",
+    "make_eval_env",
     "make_vec_env",
     "parse_overrides",
     "resolve",
@@ -167,6 +172,7 @@ def make_vec_env(
     residual_scale: float = 1.0,
     shield: Any = None,
     balance_wind_bin_ms: float | None = None,
+    crossings_in_turn: bool = False,
 ):
     """MaglevSB3VecEnv -> VecMonitor -> VecWindBalance (if ``balance_wind_bin_ms`` and
     ``training``) -> VecNormalize (if ``normalize``).
@@ -174,7 +180,10 @@ def make_vec_env(
     ``base``: the agent learns a residual on this controller (agents.residual); ``shield``:
     the safety layer (maglev_env.control.shield) between the agent and the vehicle;
     ``balance_wind_bin_ms``: the training reward weighs every wind-speed bin alike
-    (agents.balance).
+    (agents.balance). Not ``training``: every reset seeds the members again (the same
+    crossings each time), member i with ``seed + i``, or with ``crossings_in_turn`` the
+    members in turn from one generator seeded ``seed``: the crossings one environment seeded
+    ``seed`` runs one after the other, all at once (MaglevSB3VecEnv's ``reseed_stream``).
     """
     from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
@@ -186,6 +195,7 @@ def make_vec_env(
         residual_scale=residual_scale,
         shield=shield,
         reseed=None if training else seed,
+        reseed_stream=crossings_in_turn and not training,
         **_ranges({**registered, **env_kwargs}),
     )
     venv.seed(seed)
@@ -350,7 +360,11 @@ class _Stop(BaseCallback):
 
 
 class _Eval(EvalCallback):
-    """EvalCallback that writes its files atomically and stops evaluating on a signal."""
+    """EvalCallback that runs the evaluation crossings as the members of ``eval_env``
+    (:func:`make_eval_env`, :func:`evaluate_members`), writes its files atomically and stops
+    evaluating on a signal. The results are SB3's: ``evaluations.npz`` (timesteps, results,
+    ep_lengths; the episodes in the order of the crossings), the logger's ``eval/`` records,
+    and the new-best and after-evaluation callbacks."""
 
     def __init__(
         self,
@@ -379,13 +393,52 @@ class _Eval(EvalCallback):
     def _on_step(self) -> bool:
         if self.signals.received is not None:
             return False
-        return super()._on_step()
+        if self.eval_freq <= 0 or self.n_calls % self.eval_freq != 0:
+            return True
+        from stable_baselines3.common.vec_env import sync_envs_normalization
 
-    def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
-        # Called at every evaluation step: an evaluation (minutes on the bridge) is abandoned.
+        if self.model.get_vec_normalize_env() is not None:
+            sync_envs_normalization(self.training_env, self.eval_env)
+        returns, lengths = evaluate_members(
+            self.model, self.eval_env, self.deterministic, self._check_signal
+        )
+        self.evaluations_timesteps.append(self.num_timesteps)
+        self.evaluations_results.append(returns)
+        self.evaluations_length.append(lengths)
+        np.savez(
+            str(self.log_path),
+            timesteps=self.evaluations_timesteps,
+            results=self.evaluations_results,
+            ep_lengths=self.evaluations_length,
+        )
+        mean_reward, std_reward = np.mean(returns), np.std(returns)
+        mean_length, std_length = np.mean(lengths), np.std(lengths)
+        self.last_mean_reward = float(mean_reward)
+        if self.verbose >= 1:
+            print(
+                f"Eval num_timesteps={self.num_timesteps}, "
+                f"episode_reward={mean_reward:.2f} +/- {std_reward:.2f}"
+            )
+            print(f"Episode length: {mean_length:.2f} +/- {std_length:.2f}")
+        self.logger.record("eval/mean_reward", float(mean_reward))
+        self.logger.record("eval/mean_ep_length", mean_length)
+        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
+        self.logger.dump(self.num_timesteps)
+        continue_training = True
+        if mean_reward > self.best_mean_reward:
+            if self.verbose >= 1:
+                print("New best mean reward!")
+            self.best_mean_reward = float(mean_reward)
+            if self.callback_on_new_best is not None:
+                continue_training = self.callback_on_new_best.on_step()
+        if self.callback is not None:
+            continue_training = continue_training and self._on_event()
+        return continue_training
+
+    def _check_signal(self) -> None:
+        # Called at every evaluation step: an evaluation (a minute on the bridge) is abandoned.
         if self.signals.received is not None:
             raise TrainingInterrupted(self.signals.received)
-        super()._log_success_callback(locals_, globals_)
 
 
 class _SaveBest(BaseCallback):
@@ -466,18 +519,7 @@ def _train(args: TrainArgs, cfg: dict[str, Any], out: Path) -> Path:
         )
         eval_env = None
         try:
-            eval_env = make_vec_env(
-                cfg["env_id"],
-                cfg["eval_env_kwargs"],
-                1,
-                cfg["seed"] + EVAL_SEED_OFFSET,
-                cfg["normalize"],
-                training=False,
-                **residual,
-                balance_wind_bin_ms=cfg.get("balance_wind_bin_ms"),
-            )
-            if cfg["normalize"]:
-                eval_env.norm_reward = False
+            eval_env = make_eval_env(cfg)
             model = _make_model(cfg, venv, args.verbose)
             _run(cfg, args, model, venv, eval_env, out, signals)
         finally:
@@ -487,6 +529,57 @@ def _train(args: TrainArgs, cfg: dict[str, Any], out: Path) -> Path:
     if signals.received is not None:
         raise TrainingInterrupted(signals.received, out)
     return out
+
+
+def make_eval_env(cfg: dict[str, Any]) -> Any:
+    """The periodic evaluation's environment of a resolved configuration (:func:`resolve`):
+    one member per evaluation crossing (``n_eval_episodes``), all stepped at once, member i
+    on the crossing that one environment seeded ``seed + EVAL_SEED_OFFSET`` runs (i + 1)-th;
+    its normaliser frozen, the rewards unnormalised."""
+    eval_env = make_vec_env(
+        cfg["env_id"],
+        cfg["eval_env_kwargs"],
+        cfg["n_eval_episodes"],
+        cfg["seed"] + EVAL_SEED_OFFSET,
+        cfg["normalize"],
+        training=False,
+        **_pipeline_kwargs(cfg),
+        balance_wind_bin_ms=cfg.get("balance_wind_bin_ms"),
+        crossings_in_turn=True,
+    )
+    if cfg["normalize"]:
+        eval_env.norm_reward = False
+    return eval_env
+
+
+def evaluate_members(
+    model: Any,
+    env: Any,
+    deterministic: bool = True,
+    on_step: Callable[[], None] | None = None,
+) -> tuple[list[float], list[int]]:
+    """One episode of each member of ``env`` (a VecEnv with a VecMonitor), all stepped at
+    once from a reset: the episodes' returns and lengths as the VecMonitor records them, in
+    the members' order. What SB3's ``evaluate_policy`` gives for one episode per member,
+    except that it lists the episodes in the order they end. ``on_step`` is called before
+    every step (it may raise to abandon the evaluation)."""
+    n = env.num_envs
+    returns: list[float | None] = [None] * n
+    lengths = [0] * n
+    obs = env.reset()
+    states = None
+    starts = np.ones(n, dtype=bool)
+    while any(r is None for r in returns):
+        if on_step is not None:
+            on_step()
+        actions, states = model.predict(
+            obs, state=states, episode_start=starts, deterministic=deterministic
+        )
+        obs, _, starts, infos = env.step(actions)
+        for i in np.flatnonzero(starts).tolist():
+            if returns[i] is None:
+                returns[i], lengths[i] = infos[i]["episode"]["r"], infos[i]["episode"]["l"]
+    return cast(list[float], returns), lengths
 
 
 def _make_model(cfg: dict[str, Any], venv: Any, verbose: int) -> Any:

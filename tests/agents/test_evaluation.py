@@ -40,7 +40,9 @@ def test_members_in_turn_start_the_crossings_of_one_environment() -> None:
     assert len({e.shape[0] for e in one}) == 3  # three speeds: three crossing lengths
     in_turn = MaglevSB3VecEnv(num_envs=3, reseed=5, reseed_stream=True, shield="lqg", **KW)
     for i in range(3):
-        np.testing.assert_array_equal(_episodes(in_turn, i, 1)[0], one[i])
+        # Bit for bit on the compiled path; the numpy path's batched products may differ
+        # with the batch size in the last bits.
+        np.testing.assert_allclose(_episodes(in_turn, i, 1)[0], one[i], rtol=1e-6, atol=1e-9)
     # Seeded member by member (seed + i), the second member starts another crossing.
     apart = MaglevSB3VecEnv(num_envs=3, reseed=5, shield="lqg", **KW)
     assert not np.array_equal(apart.reset()[1], in_turn.reset()[1])

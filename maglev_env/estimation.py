@@ -430,6 +430,10 @@ class StateEstimator:
         a0, a1, s_prev = frame_slices["prev_action"]
         self._p_cols = np.arange(a0, a1)
         self._p_scale = s_prev
+        # Column ranges as slices where they are contiguous (the sensor frame's order): a view
+        # instead of a gather, the same products.
+        self._y_take = _as_slice(self._y_cols)
+        self._p_take = _as_slice(self._p_cols)
         self.state = np.zeros((batch, kf.a.shape[0]))
         m = kf.model
         blocks = [m.index(block) for _, block, _, _ in ESTIMATE_GROUPS]
@@ -438,6 +442,7 @@ class StateEstimator:
         pairs = list(zip(self.sizes, ESTIMATE_GROUPS, strict=True))
         self._scale = np.concatenate([np.full(size, g[2]) for size, g in pairs])
         self.limit = np.concatenate([np.full(size, g[3] / g[2]) for size, g in pairs])
+        self._low = -self.limit
         # Predict and correct in one: x+ = (I - L C)(A x + B p) + L (y - D p)
         #   = x M_x + p M_p + y L^T  (row vectors), with M_x = A^T (I - L C)^T and
         #   M_p = B^T (I - L C)^T - D^T L^T.
@@ -458,9 +463,20 @@ class StateEstimator:
     def update(self, frames: FloatArray, members: IndexArray | None = None) -> FloatArray:
         """Advance the filters of ``members`` (default all) with their new sensor frames
         (scaled, as the task returns them); returns the scaled estimate channels."""
-        rows = slice(None) if members is None else members
-        y = frames[:, self._y_cols] * self._y_scale
-        prev = frames[:, self._p_cols] * self._p_scale
-        x = self.state[rows] @ self._m_x + prev @ self._m_p + y @ self._m_y
-        self.state[rows] = x
-        return np.clip(x[:, self._cols] / self._scale, -self.limit, self.limit)
+        y = frames[:, self._y_take] * self._y_scale
+        prev = frames[:, self._p_take] * self._p_scale
+        if members is None:  # every member: the new state replaces the old one
+            x = self.state @ self._m_x + prev @ self._m_p + y @ self._m_y
+            self.state = x
+        else:
+            x = self.state[members] @ self._m_x + prev @ self._m_p + y @ self._m_y
+            self.state[members] = x
+        # np.minimum / np.maximum: np.clip's result for twice the calls' time.
+        return np.minimum(np.maximum(x[:, self._cols] / self._scale, self._low), self.limit)
+
+
+def _as_slice(cols: IndexArray) -> slice | IndexArray:
+    """``cols`` as a slice when they are consecutive, else as they are."""
+    if cols.size and np.array_equal(cols, np.arange(cols[0], cols[0] + cols.size)):
+        return slice(int(cols[0]), int(cols[0]) + cols.size)
+    return cols

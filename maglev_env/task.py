@@ -583,10 +583,17 @@ class SuspensionTask:
         wk = self.wk.state[..., rows].reshape(-1, obs.shape[0]).T * self._wk_scale
         wd = self.wd.state[..., rows].reshape(-1, obs.shape[0]).T * self._wk_scale
         limit = WEIGHTING_STATE[1] * self._wk_scale
-        parts = [obs, est, np.clip(wk, -limit, limit), np.clip(wd, -limit, limit)]
+        # np.minimum / np.maximum and np.concatenate: the results of np.clip and np.hstack
+        # with fewer calls.
+        parts = [
+            obs,
+            est,
+            np.minimum(np.maximum(wk, -limit), limit),
+            np.minimum(np.maximum(wd, -limit), limit),
+        ]
         if self.deck is not None:
             parts.extend(self._deck_channels(obs, members))
-        return np.hstack(parts)
+        return np.concatenate(parts, axis=1)
 
     def _deck_channels(self, obs: FloatArray, members: IndexArray | None) -> list[FloatArray]:
         """The deck observer's channels of ``members`` (default all: a control step, which

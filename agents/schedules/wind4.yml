@@ -2,6 +2,9 @@
 # shield (agents/hyperparams/ppo_expert.yml), each trained over the benchmark's speeds in its own
 # band of mean wind so that the blend has an expert near every wind: calm air, light (0-6 m/s),
 # moderate (5-14 m/s) and strong (12-25 m/s). Trained on the ground route, as wind.yml.
+# Anchors: the calm expert, trained in still air, acts alone only there (at 2 m/s it is louder
+# than passive), the light one from 1.5 m/s, the moderate one from 5 m/s; chosen on the
+# development grid (docs/learning.md, "Held-out conditions": anchors 1 / 3.5 / 9 / 18 before).
 #   python train.py --schedule agents/schedules/wind4.yml --seed 0 --out runs/wind4_seed0
 algo: ppo
 env_id: MaglevGround-v1
@@ -10,20 +13,20 @@ total_timesteps: 1000000
 schedule: {tau_s: 1.0}
 experts:
   - name: calm
-    anchor_ms: 1.0
+    anchor_ms: 0.0
     set:
       env_kwargs.wind_speed: 0.0
       eval_freq: 250000
       eval_env_kwargs: {observation: estimate, speed_kmh: 100.0, wind_speed: 0.0}
   - name: light
-    anchor_ms: 3.5
+    anchor_ms: 1.5
     set:
       env_kwargs.wind_speed: [0.0, 6.0]
       eval_freq: 250000
       eval_env_kwargs: {observation: estimate, speed_kmh: [60.0, 140.0], wind_speed: [1.0, 6.0]}
       n_eval_episodes: 4
   - name: moderate
-    anchor_ms: 9.0
+    anchor_ms: 5.0
     set:
       env_kwargs.wind_speed: [5.0, 14.0]
       eval_freq: 250000

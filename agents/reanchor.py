@@ -1,0 +1,80 @@
+"""Give a scheduled run folder the anchors of a plan, without retraining its experts.
+
+    python -m agents.reanchor RUN PLAN
+
+The experts of a wind schedule are trained independently of where the blend hands over between
+them: the anchors only shape the blend on the vehicle. So a run trained under an earlier version
+of a plan can take the plan's current anchors: RUN's ``schedule.yml`` gets PLAN's anchor for
+each expert (matched by name; every expert of RUN must be in PLAN and the other way round) and
+keeps its earlier anchors under ``reanchored_from``, written atomically under RUN's lock.
+Prints the old and the new anchors; bad input is one line and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import yaml
+
+from maglev_env.control.schedule import ScheduleSpec
+from maglev_env.fileio import atomic_write_text
+
+from .runfolder import RunFolderError, hold, read_schedule
+from .scheduled import SCHEDULE_FILE, load_plan
+
+
+def reanchor(run: str | Path, plan: str | Path) -> tuple[list[float], list[float]]:
+    """Write PLAN's anchors into RUN's schedule record; returns (old, new) in RUN's order.
+
+    Raises:
+        RunFolderError: a bad run folder, plan, or experts that do not match by name.
+    """
+    run = Path(run)
+    try:
+        spec_plan = load_plan(plan)
+    except (OSError, ValueError) as exc:
+        raise RunFolderError(f"plan {plan}: {exc}") from None
+    with hold(run, "agents.reanchor", "RUN"):
+        _, experts, record = read_schedule(run)
+        names = [name for name, _ in experts]
+        planned = {e.name: float(e.anchor_ms) for e in spec_plan.experts}
+        if sorted(names) != sorted(planned):
+            raise RunFolderError(
+                f"{run}: experts {names} do not match the plan's {sorted(planned)} by name"
+            )
+        old = [float(item["anchor_ms"]) for item in record["experts"]]
+        new = [planned[item["name"]] for item in record["experts"]]
+        for item, anchor in zip(record["experts"], new, strict=True):
+            item["anchor_ms"] = anchor
+        record["schedule"] = dict(record.get("schedule") or {}, anchors_ms=new)
+        record.setdefault("reanchored_from", []).append({"anchors_ms": old, "plan": str(plan)})
+        try:  # the anchors in RUN's expert order must make a schedule (increasing, ...)
+            ScheduleSpec.parse(record["schedule"])
+        except ValueError as exc:
+            raise RunFolderError(f"{run}: the plan's anchors in the run's order: {exc}") from None
+        text = yaml.safe_dump(record, sort_keys=False)
+        atomic_write_text(run / SCHEDULE_FILE, text)
+    return old, new
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="python -m agents.reanchor", description=__doc__.split("\n")[0]
+    )
+    p.add_argument("run", type=Path, help="a scheduled run folder (train.py --schedule)")
+    p.add_argument("plan", type=Path, help="the plan whose anchors it takes")
+    args = p.parse_args(argv)
+    try:
+        old, new = reanchor(args.run, args.plan)
+    except RunFolderError as exc:
+        print(f"python -m agents.reanchor: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{args.run}: anchors {old} -> {new} m/s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

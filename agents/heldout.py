@@ -1,8 +1,10 @@
 """A learned controller against the best classical one, scenario by scenario, from a benchmark.
 
-    python -m agents.heldout runs/grid/results.json --learned schedule
+    python -m agents.heldout runs/grid/results.json [MORE.json ...] --learned schedule
 
-Reads a benchmark's ``results.json`` (``python -m agents.benchmark ... --grid N --grid-seed S``)
+Reads a benchmark's ``results.json`` (several: their rows together, the first file's row
+kept where two have the same controller in the same scenario, as benchmarks of one grid and
+seed, run apart, have) (``python -m agents.benchmark ... --grid N --grid-seed S``)
 and, per scenario, takes the best classical controller (the lowest Wk-RMS among ``--classical``
 that ran there) and sets the learned one's Wk-RMS and band exits beside it. A scenario
 *qualifies* when that best classical controller is at least ``--min-gain`` (10 %) quieter than
@@ -150,7 +152,7 @@ def markdown(rows: Sequence[Row], learned: str, min_gain_pct: float = 10.0) -> s
 
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m agents.heldout", description=__doc__.split("\n")[0])
-    p.add_argument("results", type=Path, help="a benchmark's results.json")
+    p.add_argument("results", type=Path, nargs="+", help="benchmarks' results.json files")
     p.add_argument("--learned", required=True, help="the learned controller's name in it")
     p.add_argument("--classical", default=",".join(CLASSICAL), help="comma-separated names")
     p.add_argument("--min-gain", type=float, default=10.0, help="percent (default 10)")
@@ -160,7 +162,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not 0.0 <= args.min_gain < 100.0:
             raise HeldoutError(f"--min-gain must be in [0, 100) percent, got {args.min_gain}")
         classical = [c for c in args.classical.split(",") if c]
-        rows = compare(_rows_of(args.results), args.learned, classical)
+        merged: dict[tuple[str, str], dict[str, Any]] = {}
+        for path in args.results:
+            for row in _rows_of(path):
+                merged.setdefault((str(row["scenario"]), str(row["controller"])), row)
+        rows = compare(list(merged.values()), args.learned, classical)
     except HeldoutError as exc:
         print(f"python -m agents.heldout: error: {exc}", file=sys.stderr)
         return 2

@@ -71,3 +71,16 @@ def test_bad_input_is_one_line(tmp_path: Path, content: str, argv: list, message
     with contextlib.redirect_stderr(err):
         assert main(args) == 2
     assert message in err.getvalue() and len(err.getvalue().strip().splitlines()) == 1
+
+
+def test_several_results_files_are_read_together(tmp_path: Path) -> None:
+    first, second = tmp_path / "a.json", tmp_path / "b.json"
+    classical = [r for r in ROWS if r["controller"] != "rl"]
+    learned = [r for r in ROWS if r["controller"] == "rl"]
+    first.write_text(json.dumps({"rows": classical}))
+    second.write_text(json.dumps({"rows": [*learned, _row("a", "lqr", 0.01)]}))
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main([str(first), str(second), "--learned", "rl", "--json"]) == 0
+    data = json.loads(out.getvalue())
+    assert data["summary"]["wins"] == 1  # the first file's lqr row of a (0.05) is kept

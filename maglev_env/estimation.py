@@ -471,7 +471,7 @@ class StateEstimator:
         else:
             x = self.state[members] @ self._m_x + prev @ self._m_p + y @ self._m_y
             self.state[members] = x
-        # np.minimum / np.maximum: np.clip's result for twice the calls' time.
+        # np.minimum / np.maximum: np.clip's result in about half its time.
         return np.minimum(np.maximum(x[:, self._cols] / self._scale, self._low), self.limit)
 
 

@@ -17,7 +17,7 @@ from agents.benchmark import benchmark, parse_controllers
 from agents.grid import draw_grid
 
 ROOT = Path(__file__).resolve().parents[2]
-MAIN_JOB_POLICY = ROOT / "agents" / "pretrained" / "ppo_schedule_seed0"
+MAIN_JOB_POLICY = ROOT / "agents" / "pretrained" / "ppo_wind4_seed0"
 SPEEDS_KMH = (60.0, 100.0, 140.0)
 WINDS_MS = (0.0, 3.0, 8.0, 15.0, 25.0)
 
@@ -50,8 +50,9 @@ def test_the_coarse_grid_spans_the_envelope() -> None:
     strict=True,
     raises=AssertionError,
     reason="the published main job's calm expert, trained in still air only, is louder than "
-    "passive in light wind (docs/learning.md, 'Held-out conditions'); strict, so that a main "
-    "job that passes turns this into a failure to be removed",
+    "passive in wind when it acts alone, and the blend is in strong wind on the bridge "
+    "(docs/learning.md, 'Held-out conditions'); strict, so that a main job that passes turns "
+    "this into a failure to be removed",
 )
 def test_no_learned_controller_of_the_main_job_is_louder_than_passive(tmp_path: Path) -> None:
     specs = parse_controllers("passive," + _learned_specs())

@@ -50,9 +50,8 @@ def test_the_coarse_grid_spans_the_envelope() -> None:
     strict=True,
     raises=AssertionError,
     reason="the published main job's calm expert, trained in still air only, is louder than "
-    "passive in wind when it acts alone, and the blend is in strong wind on the bridge "
-    "(docs/learning.md, 'Held-out conditions'); strict, so that a main job that passes turns "
-    "this into a failure to be removed",
+    "passive in wind when it acts alone (docs/learning.md, 'Held-out conditions'); strict, so "
+    "that a main job that passes turns this into a failure to be removed",
 )
 def test_no_learned_controller_of_the_main_job_is_louder_than_passive(tmp_path: Path) -> None:
     specs = parse_controllers("passive," + _learned_specs())

@@ -71,22 +71,5 @@ class DeckSignalLQG(LQGController):
         single = full.ndim == 1
         full = full.reshape(-1, full.shape[-1])
         x, _ = as_batch(full[:, : self.frame], self.layout)
-        s = self.states.ensure(x.shape[0])
-        lay, kf = self.layout, self.kf
-        y = np.hstack([*(lay.get(x, k) for k in self._meas), self._deck_means(full)])
-        prev = lay.get(x, "prev_action")
-        started = s["started"][:, None] > 0.0
-        prior = np.where(started, s["x"] @ kf.a.T + prev @ kf.b.T, 0.0)
-        innovation = y - prior @ kf.c.T - prev @ kf.d.T
-        s["x"] = prior + innovation @ kf.gain.T
-        est = s["x"]
-        m = kf.model
-        action = self._control(
-            s,
-            est[:, m.index("q")],
-            est[:, m.index("v")],
-            m.rail(est),
-            lay.get(x, "cabin_acc"),
-            self._gaps(x),
-        )
-        return self._finish(action, single)
+        y = np.hstack([*(self.layout.get(x, k) for k in self._meas), self._deck_means(full)])
+        return self._finish(self._estimate_and_control(x, y), single)

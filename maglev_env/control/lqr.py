@@ -548,9 +548,14 @@ class LQGController(_LQRBase):
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Normalised actions in [-1, 1] for one observation or a batch (B, obs_dim)."""
         x, single = as_batch(obs, self.layout)
+        y = np.hstack([self.layout.get(x, k) for k in self._meas])
+        return self._finish(self._estimate_and_control(x, y), single)
+
+    def _estimate_and_control(self, x: FloatArray, y: FloatArray) -> FloatArray:
+        """The filter's update with the measurements ``y`` of the sensor frames ``x`` (B, .),
+        then the LQR law on the estimate: the actions before clipping."""
         s = self.states.ensure(x.shape[0])
         lay, kf = self.layout, self.kf
-        y = np.hstack([lay.get(x, k) for k in self._meas])
         prev = lay.get(x, "prev_action")
         started = s["started"][:, None] > 0.0
         prior = np.where(started, s["x"] @ kf.a.T + prev @ kf.b.T, 0.0)
@@ -558,7 +563,7 @@ class LQGController(_LQRBase):
         s["x"] = prior + innovation @ kf.gain.T
         est = s["x"]
         m = kf.model
-        action = self._control(
+        return self._control(
             s,
             est[:, m.index("q")],
             est[:, m.index("v")],
@@ -566,4 +571,3 @@ class LQGController(_LQRBase):
             lay.get(x, "cabin_acc"),
             self._gaps(x),
         )
-        return self._finish(action, single)

@@ -92,11 +92,11 @@ class _DeckFollowingLQR(LQRController):
         self.env = env
         self.observer = DeckObserver(env.task.engine.system, env.task.config.control_dt)
         self.use_observer = observer
-        self._x_last: np.ndarray | None = None
+        self._started = False
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         super().reset(mask)
-        self._x_last = None
+        self._started = False
 
     def _observed_rate(self, action_prev: np.ndarray) -> np.ndarray:
         task = self.env.task
@@ -107,11 +107,11 @@ class _DeckFollowingLQR(LQRController):
         control[:, : action_prev.size] = action_prev * task.force_limit_n
         force = self.observer.forces(gap[:, :6], rate[:, :6], control)
         x = engine.position()
-        if self._x_last is None:
-            self.observer.reset(np.arange(1), force)
+        if self._started:
+            self.observer.step(x, force)
         else:
-            self.observer.step(self._x_last, x, force)
-        self._x_last = x.copy()
+            self.observer.reset(np.arange(1), force, x)
+        self._started = True
         return self.observer.under_magnets(x)[1]
 
     def act(self, obs: np.ndarray) -> np.ndarray:

@@ -55,7 +55,8 @@ class DeckObserver:
         b = system.batch
         self.q = np.zeros((b, self.n))
         self.v = np.zeros((b, self.n))
-        self.last_force = np.zeros((b, self.nc))
+        # sum_j phi_ij(x_j) f_j at the end of the last step: the start of the next one's mean.
+        self.last_modal = np.zeros((b, self.n))
         # Exact transition of each uncoupled mode over dt: x' = A x + B f, x = (q, q').
         self._ad = np.zeros((self.n, 2, 2))
         self._bd = np.zeros((self.n, 2))
@@ -88,30 +89,31 @@ class DeckObserver:
             s.static_load[rows, :nc] + s.kp[rows, :nc] * gap + s.cp[rows, :nc] * gap_rate + control
         )
 
-    def reset(self, members: IndexArray, force: FloatArray) -> None:
-        """Start ``members`` at rest with their current forces (B_m, nc)."""
+    def _modal(self, x: FloatArray, force: FloatArray) -> FloatArray:
+        phi = self.system.contact_shapes(x)[:, : self.nc]
+        return np.einsum("bjn,bj->bn", phi, force)
+
+    def reset(self, members: IndexArray, force: FloatArray, x_vehicle: FloatArray) -> None:
+        """Start ``members`` at rest with their current forces (B_m, nc) at their vehicle
+        positions ``x_vehicle`` (B_m,), m."""
         self.q[members] = 0.0
         self.v[members] = 0.0
-        self.last_force[members] = force
+        if self.n:
+            self.last_modal[members] = self._modal(x_vehicle, force)
 
-    def step(self, x_start: FloatArray, x_end: FloatArray, force: FloatArray) -> None:
-        """Advance every member over one control step from vehicle positions ``x_start`` to
-        ``x_end`` (B,), m, with the forces ``force`` (B, nc) at its end."""
+    def step(self, x_end: FloatArray, force: FloatArray) -> None:
+        """Advance every member over one control step that ends at vehicle positions ``x_end``
+        (B,), m, with the forces ``force`` (B, nc) there; the step's start is where the last
+        step (or the reset) ended."""
         if not self.n:
-            self.last_force = force.copy()
             return
-        nc = self.nc
-        # Modal forces at both ends of the step, then their mean held over it.
-        phi0 = self.system.contact_shapes(x_start)[:, :nc]
-        phi1 = self.system.contact_shapes(x_end)[:, :nc]
-        modal = 0.5 * (
-            np.einsum("bjn,bj->bn", phi0, self.last_force) + np.einsum("bjn,bj->bn", phi1, force)
-        )
+        modal = self._modal(x_end, force)
+        mean = 0.5 * (self.last_modal + modal)  # the trapezoidal mean held over the step
         ad, bd = self._ad, self._bd
-        q = ad[:, 0, 0] * self.q + ad[:, 0, 1] * self.v + bd[:, 0] * modal
-        v = ad[:, 1, 0] * self.q + ad[:, 1, 1] * self.v + bd[:, 1] * modal
+        q = ad[:, 0, 0] * self.q + ad[:, 0, 1] * self.v + bd[:, 0] * mean
+        v = ad[:, 1, 0] * self.q + ad[:, 1, 1] * self.v + bd[:, 1] * mean
         self.q, self.v = q, v
-        self.last_force = force.copy()
+        self.last_modal = modal
 
     def under_magnets(
         self, x_vehicle: FloatArray, members: IndexArray | None = None

@@ -610,9 +610,9 @@ class SuspensionTask:
         force = deck.forces(channel("gap")[:, :nc], channel("gap_rate")[:, :nc], control, members)
         x_end = engine.position(members)  # the vehicle's odometry
         if members is None:
-            deck.step(x_end - engine.speed * self.config.control_dt, x_end, force)
+            deck.step(x_end, force)
         else:
-            deck.reset(members, force)
+            deck.reset(members, force, x_end)
         disp, rate = deck.under_magnets(x_end, members)
         d_scale, d_lim = DECK_DISP
         r_scale, r_lim = DECK_RATE

@@ -24,9 +24,9 @@ def test_a_held_force_settles_at_the_static_modal_deflection() -> None:
     obs = DeckObserver(system, 0.5)  # the transition is exact for any step
     x = np.array([250.0, 400.0])  # both on the deck
     force = -np.full((2, 6), 30e3)  # pressing down
-    obs.reset(np.arange(2), force)
+    obs.reset(np.arange(2), force, x)
     for _ in range(8000):  # 4000 s: 30 decay times of the slowest mode
-        obs.step(x, x, force)
+        obs.step(x, force)
     phi = system.contact_shapes(x)[:, :6]
     bridge = system.bridge
     assert bridge is not None
@@ -45,8 +45,8 @@ def test_one_step_is_the_oscillators_exact_response() -> None:
     x = np.array([300.0, 300.0])
     force = np.zeros((2, 6))
     force[0, 2] = -1e4
-    obs.reset(np.arange(2), force)
-    obs.step(x, x, force)
+    obs.reset(np.arange(2), force, x)
+    obs.step(x, force)
     bridge = system.bridge
     assert bridge is not None
     w, z = bridge.omega, bridge.damping_ratios

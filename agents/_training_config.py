@@ -596,15 +596,24 @@ def _check_stages(
     for i, stage in enumerate(value):
         name = f"stages[{i}]"
         stage = _mapping(stage, name, source)
-        unknown = set(stage) - {"timesteps", "env_kwargs"}
+        unknown = set(stage) - {"timesteps", "env_kwargs", "env_id"}
         if unknown:
             raise ValueError(
-                f"{source}: {name} takes timesteps and env_kwargs, got {sorted(unknown)}"
+                f"{source}: {name} takes timesteps, env_kwargs and env_id, got {sorted(unknown)}"
             )
         steps = _positive_int(stage.get("timesteps"), f"{name}.timesteps", source)
+        stage_id = stage.get("env_id", env_id)
+        if stage_id not in ENV_IDS:
+            raise ValueError(f"{source}: {name}.env_id must be one of {ENV_IDS}, got {stage_id!r}")
+        if env_defaults(stage_id)[1] != env_defaults(env_id)[1]:
+            # Another version's defaults would change the observation the policy is built on.
+            raise ValueError(
+                f"{source}: {name}.env_id {stage_id} has other defaults than the run's {env_id}; "
+                "a stage may change the route (bridge or ground) of the same version only"
+            )
         kwargs = {**env_kwargs, **_mapping(stage.get("env_kwargs"), f"{name}.env_kwargs", source)}
-        _check_env_kwargs(kwargs, env_id, f"{name}.env_kwargs")
-        stages.append({"timesteps": steps, "env_kwargs": kwargs})
+        _check_env_kwargs(kwargs, stage_id, f"{name}.env_kwargs")
+        stages.append({"timesteps": steps, "env_kwargs": kwargs, "env_id": stage_id})
     staged = sum(st["timesteps"] for st in stages)
     if staged >= total:
         raise ValueError(

@@ -23,7 +23,9 @@ A run folder holds everything needed to reuse and to reproduce the run:
 A curriculum: the entry's ``stages``, a list of ``{timesteps: N, env_kwargs: {...}}``, trains the
 first N steps on the environment arguments of each stage in turn (set over the entry's
 ``env_kwargs``; for example calm crossings first, so that the ride is learnt before the gusts),
-and the rest of ``total_timesteps`` on the entry's own. The vehicles, the normaliser's
+and the rest of ``total_timesteps`` on the entry's own. A stage's ``env_id`` changes the route
+(``MaglevGround-v1`` first, then the run's ``MaglevBridge-v1``: the rigid guideway before the
+deck). The vehicles, the normaliser's
 statistics and the step count carry over from one stage to the next; evaluation is the same
 throughout.
 
@@ -759,7 +761,11 @@ def _learn_stages(
         for i, stage in enumerate(plan):
             last = stage["env_kwargs"] is None
             if i > 0 or not last:
-                new = venv if last else _stage_env(cfg, stage["env_kwargs"])
+                new = (
+                    venv
+                    if last
+                    else _stage_env(cfg, stage["env_kwargs"], stage.get("env_id", cfg["env_id"]))
+                )
                 if monitor is not None and not last:
                     monitor.attach(new)
                 if cfg["normalize"]:
@@ -797,10 +803,10 @@ def _pipeline_kwargs(cfg: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def _stage_env(cfg: dict[str, Any], env_kwargs: dict[str, Any]) -> Any:
+def _stage_env(cfg: dict[str, Any], env_kwargs: dict[str, Any], env_id: str) -> Any:
     residual = _pipeline_kwargs(cfg)
     return make_vec_env(
-        cfg["env_id"],
+        env_id,
         env_kwargs,
         cfg["n_envs"],
         cfg["seed"],

@@ -14,6 +14,7 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -205,7 +206,9 @@ def test_overwrite_checks_every_argument_before_touching_the_run(
             for stages, needle in [
                 ("[]", "stages must be a non-empty list"),
                 ("[{timesteps: 0}]", "stages[0].timesteps"),
-                ("[{timesteps: 10, wind: 1}]", "stages[0] takes timesteps and env_kwargs"),
+                ("[{timesteps: 10, wind: 1}]", "stages[0] takes timesteps, env_kwargs and env_id"),
+                ("[{timesteps: 10, env_id: MaglevRail-v1}]", "stages[0].env_id must be one of"),
+                ("[{timesteps: 10, env_id: MaglevGround-v0}]", "stages[0].env_id MaglevGround-v0"),
                 ("[{timesteps: 10, env_kwargs: {wind_speed: 99}}]", "stages[0].env_kwargs"),
                 ("[{timesteps: 500}]", "total_timesteps must be > 500"),
             ]
@@ -485,6 +488,39 @@ def test_stages_train_on_each_stage_s_environment_in_turn(
     # The normaliser carries over: its count is that of every stage's steps.
     stats = np.load(out / "vecnormalize.npz")
     assert float(stats["count"]) >= 96
+
+
+def test_a_stage_can_ride_the_other_route(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    config = tmp_path / "hp.yml"
+    config.write_text(
+        "MaglevBridge-v1:\n"
+        "  n_envs: 2\n  total_timesteps: 64\n  n_steps: 16\n  batch_size: 32\n  n_epochs: 1\n"
+        "  normalize: {norm_obs: true, norm_reward: true}\n"
+        "  env_kwargs: {observation: estimate}\n  eval_freq: 1000\n"
+        "  stages: [{timesteps: 32, env_id: MaglevGround-v1}]\n"
+    )
+    from agents.sb3_vec_env import MaglevSB3VecEnv
+
+    routes: list[bool] = []  # the route of each training vec env, in the order they step
+    step_wait = MaglevSB3VecEnv.step_wait
+
+    def spy(self: MaglevSB3VecEnv) -> Any:
+        on_bridge = bool(self.task.config.on_bridge)
+        if self.reseed is None and (not routes or routes[-1] != on_bridge):
+            routes.append(on_bridge)
+        return step_wait(self)
+
+    monkeypatch.setattr(MaglevSB3VecEnv, "step_wait", spy)
+    out = tmp_path / "run"
+    code, err = _main(
+        capsys, "--config", str(config), "--env-id", "MaglevBridge-v1", "--out", str(out)
+    )
+    assert code == 0, err
+    assert routes == [False, True]  # the rigid guideway first, then the bridge
+    cfg = yaml.safe_load((out / "config.yml").read_text())
+    assert cfg["stages"][0]["env_id"] == "MaglevGround-v1"
 
 
 def test_set_applies_over_the_file_entry_and_is_recorded(tmp_path: Path) -> None:

@@ -29,7 +29,7 @@ from .vehicle import VehicleModel, utm01_model, utm01_modes
 from .wind import WindField, WindSpectrum, node_positions, spectrum_at_nodes
 
 if TYPE_CHECKING:
-    from ._kernel import Packed
+    from ._layout import Packed
 
 
 # Mean wind speeds whose bridge wind maps an engine keeps (a few hundred kB each at most).

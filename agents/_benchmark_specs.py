@@ -10,14 +10,14 @@ from __future__ import annotations
 import importlib
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from maglev_env.control.shield import Shield, ShieldedController, ShieldSpec
 from maglev_env.task import TaskConfig
 
-from .controllers import Controller, PassiveController, SB3Controller
+from .controllers import ChannelSelect, Controller, PassiveController, SB3Controller, channels_of
 from .residual import ResidualController, make_base
 from .runfolder import RunFolderError, find_model, read_mapping
 
@@ -381,9 +381,16 @@ def scheduled_spec(name: str, folder: str | Path) -> ControllerSpec:
     except (RunFolderError, OSError) as exc:
         raise BenchmarkError(str(exc)) from None
     experts = [sb3_spec(f"{name}/{expert}", run) for expert, run in runs]
-    envs = {repr(sorted(e.env_kwargs.items())) for e in experts}
+    # Experts may differ in the deck observer's channels only: the environment gives them,
+    # and an expert trained without them gets its own channels (ChannelSelect).
+    deck = any(e.env_kwargs.get("deck_observer", False) for e in experts)
+    envs = {
+        repr(sorted((k, v) for k, v in e.env_kwargs.items() if k != "deck_observer"))
+        for e in experts
+    }
     if len(envs) > 1:
         raise BenchmarkError(f"the experts of {folder} differ in their environment options")
+    env_kwargs = {**experts[0].env_kwargs, **({"deck_observer": True} if deck else {})}
     factories = [e.make for e in experts if isinstance(e.make, _SB3Factory)]
     if len(factories) != len(experts) or any(f.base is not None for f in factories):
         raise BenchmarkError(f"the experts of {folder} must be SB3 models without a base")
@@ -395,23 +402,35 @@ def scheduled_spec(name: str, folder: str | Path) -> ControllerSpec:
     for b, f in zip(bare, factories, strict=True):
         b.controller = f.controller  # loaded once, by sb3_spec
 
+    own_deck = [bool(e.env_kwargs.get("deck_observer", False)) for e in experts]
+
     def make(config: TaskConfig) -> Controller:
         try:
             wind = WindSchedule(config, schedule)
         except ValueError as exc:
             raise ControllerUnavailable(f"the schedule cannot run: {exc}") from None
-        ctrl: Controller = ScheduledController([f(config) for f in bare], wind, name=name)
+        members: list[Controller] = []
+        for i in schedule.experts_for(config.on_bridge):
+            ctrl_i = bare[i](config)
+            if config.deck_observer and not own_deck[i]:
+                ctrl_i = ChannelSelect(
+                    ctrl_i, channels_of(config, replace(config, deck_observer=False))
+                )
+            members.append(ctrl_i)
+        ctrl: Controller = ScheduledController(members, wind, name=name)
         if shield is not None:
             ctrl = ShieldedController(ctrl, Shield(config, shield), name=name)
         return ctrl
 
+    routes = schedule.routes or (None,) * len(runs)
     anchors = ", ".join(
-        f"{e} at {a:g} m/s" for (e, _), a in zip(runs, schedule.anchors_ms, strict=True)
+        f"{e} at {a:g} m/s" + (f" ({r})" if r else "")
+        for (e, _), a, r in zip(runs, schedule.anchors_ms, routes, strict=True)
     )
     desc = f"{folder}: experts {anchors}, blended by the estimated mean crosswind"
     if shield is not None:
         desc += f", trained with the {shield.guard} shield (band {shield.band})"
-    return ControllerSpec(name, make, dict(experts[0].env_kwargs), desc)
+    return ControllerSpec(name, make, env_kwargs, desc)
 
 
 def model_spec(name: str, path: str | Path) -> ControllerSpec:

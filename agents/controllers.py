@@ -15,6 +15,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from maglev_env.fileio import atomic_path
+from maglev_env.task import TaskConfig
 
 # The observation statistics of a VecNormalize as plain arrays (np.load with
 # allow_pickle=False cannot run code), written beside SB3's vecnormalize.pkl.
@@ -206,6 +207,45 @@ class SB3Controller:
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         return None
+
+
+def channels_of(frame: TaskConfig, own: TaskConfig) -> np.ndarray:
+    """The columns of an observation of ``frame`` that make one of ``own``: its channel groups
+    picked by name (``own``'s groups must all be in ``frame``, each of the same size)."""
+    from maglev_env.task import observation_groups
+
+    def spans(config: TaskConfig) -> dict[str, tuple[int, int]]:
+        out, start = {}, 0
+        for name, size, *_ in observation_groups(config, 0, 0.01):
+            out[name] = (start, size)
+            start += size
+        return out
+
+    have, want = spans(frame), spans(own)
+    missing = [n for n in want if n not in have or have[n][1] != want[n][1]]
+    if missing:
+        raise ValueError(f"the observation lacks the channel group(s) {missing}")
+    if frame.history != 1 or own.history != 1:
+        raise ValueError("channels can be picked from single frames only (history 1)")
+    return np.concatenate(
+        [np.arange(have[n][0], have[n][0] + size) for n, (_, size) in want.items()]
+    )
+
+
+class ChannelSelect:
+    """A controller fed the channels it was trained on out of a larger observation (an expert
+    trained without the deck observer in a schedule whose other experts use it)."""
+
+    def __init__(self, controller: Controller, columns: np.ndarray) -> None:
+        self.controller = controller
+        self.columns = np.asarray(columns, dtype=np.intp)
+        self.name = controller.name
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.controller.act(np.asarray(obs)[..., self.columns])
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        self.controller.reset(mask)
 
 
 # algo -> (module, class); the policy module a saved model names, to tell its algorithm.

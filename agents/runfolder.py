@@ -453,6 +453,8 @@ def read_schedule(folder: str | os.PathLike[str]) -> tuple[Any, list[tuple[str, 
         raise RunFolderError(f"{path}: schedule must be a mapping, got {schedule!r}")
     schedule = dict(schedule)
     schedule["anchors_ms"] = [item.get("anchor_ms") for item in experts]
+    if any("route" in item for item in experts):  # a route schedule (ScheduleSpec.routes)
+        schedule["routes"] = [item.get("route") for item in experts]
     try:
         spec = ScheduleSpec.parse(schedule)
     except (TypeError, ValueError) as exc:

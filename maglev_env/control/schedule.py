@@ -55,6 +55,8 @@ WIND_GRID_MS = np.linspace(0.0, 60.0, 241)
 """Mean crosswinds (m/s) of the moment map's inversion (0.25 m/s apart)."""
 
 ROLL = 2  # the rolling moment in ``est_wind`` (side force, lift, roll, yaw moment)
+ROUTES = ("ground", "bridge")
+"""The guideways an expert of a route schedule is trained for (:class:`ScheduleSpec`)."""
 
 
 @dataclass(frozen=True)
@@ -62,13 +64,19 @@ class ScheduleSpec:
     """The wind schedule of a :class:`ScheduledController`, checked.
 
     Attributes:
-        anchors_ms: the mean crosswind (m/s) each expert is made for, increasing, one per
-            expert, at least two; between two anchors the action blends linearly.
+        anchors_ms: the mean crosswind (m/s) each expert is made for, one per expert; on each
+            route, at least two that increase strictly; between two anchors the action blends
+            linearly.
         tau_s: low-pass time constant of the moment estimate (s), in (0, 60].
+        routes: per expert, the guideway it acts on, ``"ground"`` (the rigid guideway) or
+            ``"bridge"`` (the bridge route), or None for both; None for the whole tuple: every
+            expert acts on both. The vehicle knows which line it runs on, as it knows the
+            bridge's modal data: a route schedule blends only the experts trained for it.
     """
 
     anchors_ms: tuple[float, ...]
     tau_s: float = DEFAULT_SCHEDULE_TAU_S
+    routes: tuple[str | None, ...] | None = None
 
     def __post_init__(self) -> None:
         anchors = self.anchors_ms
@@ -82,10 +90,39 @@ class ScheduleSpec:
                     f"schedule anchors_ms must be wind speeds in [0, {WIND_GRID_MS[-1]:g}] m/s, "
                     f"got {anchors!r}"
                 )
-        if any(b <= a for a, b in itertools.pairwise(anchors)):
-            raise ValueError(f"schedule anchors_ms must increase strictly, got {anchors!r}")
+        if self.routes is not None:
+            if not isinstance(self.routes, tuple) or len(self.routes) != len(anchors):
+                raise ValueError(
+                    f"schedule routes must be a tuple of one route per expert ({len(anchors)}), "
+                    f"got {self.routes!r}"
+                )
+            bad = [r for r in self.routes if r not in (*ROUTES, None)]
+            if bad:
+                raise ValueError(
+                    f"schedule routes must each be one of {list(ROUTES)} or None, got {bad!r}"
+                )
+        for route in ROUTES:
+            own = [anchors[i] for i in self.experts_for(route == "bridge")]
+            if len(own) < 2 or any(b <= a for a, b in itertools.pairwise(own)):
+                where = f" on the {route} route" if self.routes is not None else ""
+                raise ValueError(
+                    f"schedule anchors_ms{where} must be at least two that increase strictly, "
+                    f"got {own!r}"
+                )
         if not _real(self.tau_s) or not 0.0 < float(self.tau_s) <= 60.0:
             raise ValueError(f"schedule tau_s must be in (0, 60] s, got {self.tau_s!r}")
+
+    def experts_for(self, on_bridge: bool) -> list[int]:
+        """The indices of the experts that act on the bridge route (True) or the ground."""
+        route = "bridge" if on_bridge else "ground"
+        if self.routes is None:
+            return list(range(len(self.anchors_ms)))
+        return [i for i, r in enumerate(self.routes) if r in (route, None)]
+
+    def for_route(self, on_bridge: bool) -> ScheduleSpec:
+        """The schedule of the experts of one route (:meth:`experts_for`), without routes."""
+        own = self.experts_for(on_bridge)
+        return ScheduleSpec(tuple(self.anchors_ms[i] for i in own), self.tau_s)
 
     @classmethod
     def parse(cls, value: Any) -> ScheduleSpec:
@@ -94,7 +131,7 @@ class ScheduleSpec:
             return value
         if not isinstance(value, Mapping):
             raise ValueError(f"schedule must be a mapping with anchors_ms, got {value!r}")
-        unknown = set(value) - {"anchors_ms", "tau_s"}
+        unknown = set(value) - {"anchors_ms", "tau_s", "routes"}
         if unknown:
             raise ValueError(f"schedule has unknown key(s) {sorted(unknown)}")
         if "anchors_ms" not in value:
@@ -102,10 +139,23 @@ class ScheduleSpec:
         anchors = value["anchors_ms"]
         if not isinstance(anchors, (list, tuple)):
             raise ValueError(f"schedule anchors_ms must be a list, got {anchors!r}")
-        return cls(tuple(anchors), value.get("tau_s", DEFAULT_SCHEDULE_TAU_S))
+        routes = value.get("routes")
+        if routes is not None and not isinstance(routes, (list, tuple)):
+            raise ValueError(f"schedule routes must be a list, got {routes!r}")
+        return cls(
+            tuple(anchors),
+            value.get("tau_s", DEFAULT_SCHEDULE_TAU_S),
+            None if routes is None else tuple(routes),
+        )
 
     def as_dict(self) -> dict[str, Any]:
-        return {"anchors_ms": [float(a) for a in self.anchors_ms], "tau_s": float(self.tau_s)}
+        out: dict[str, Any] = {
+            "anchors_ms": [float(a) for a in self.anchors_ms],
+            "tau_s": float(self.tau_s),
+        }
+        if self.routes is not None:
+            out["routes"] = list(self.routes)
+        return out
 
 
 def _real(value: object) -> bool:
@@ -121,7 +171,8 @@ class WindSchedule:
 
     Args:
         config: the task configuration of the observations (``observation="estimate"``).
-        spec: anchors and time constant.
+        spec: anchors and time constant (of a route schedule: those of the experts of
+            ``config``'s route, :meth:`ScheduleSpec.experts_for`).
     """
 
     def __init__(self, config: TaskConfig, spec: ScheduleSpec) -> None:
@@ -130,6 +181,8 @@ class WindSchedule:
                 f"observation must be 'estimate' for a wind schedule (it reads the estimated "
                 f"wind moment on the cabin), got {config.observation!r}"
             )
+        if spec.routes is not None:  # a route schedule: the anchors of this route's experts
+            spec = spec.for_route(config.on_bridge)
         self.spec = spec
         self.layout = ObservationLayout.from_config(config)
         sim = config.simulation

@@ -1,0 +1,162 @@
+"""Route schedules: experts for the rigid guideway and for the bridge, and the channels each
+expert was trained on."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+from agents.controllers import ChannelSelect, channels_of
+from agents.routes import combine
+from agents.routes import main as routes_main
+from agents.scheduled import SCHEDULE_FILE, read_schedule
+from maglev_env.control.schedule import ScheduleSpec, WindSchedule
+from maglev_env.envs import MaglevBridgeEnv
+from maglev_env.task import TaskConfig
+
+ROOT = Path(__file__).resolve().parents[2]
+ROUTES = ("ground", "ground", "bridge", "bridge", "bridge")
+
+
+def test_a_route_schedule_blends_the_experts_of_each_route() -> None:
+    spec = ScheduleSpec((0.0, 5.0, 0.0, 2.0, 9.0), 1.0, ROUTES)
+    assert spec.experts_for(False) == [0, 1] and spec.experts_for(True) == [2, 3, 4]
+    assert spec.for_route(True) == ScheduleSpec((0.0, 2.0, 9.0), 1.0)
+    assert ScheduleSpec.parse(spec.as_dict()) == spec
+    # An expert for both routes counts on each.
+    both = ScheduleSpec((0.0, 5.0, 9.0), 1.0, ("ground", "bridge", None))
+    assert both.experts_for(False) == [0, 2] and both.experts_for(True) == [1, 2]
+    # The wind estimate's anchors are those of the configuration's route.
+    for on_bridge, anchors in ((False, [0.0, 5.0]), (True, [0.0, 2.0, 9.0])):
+        cfg = TaskConfig(observation="estimate", on_bridge=on_bridge)
+        assert WindSchedule(cfg, spec).anchors.tolist() == anchors
+
+
+@pytest.mark.parametrize(
+    ("routes", "match"),
+    [
+        (("ground", "ground", "rail", "bridge", "bridge"), r"one of \['ground', 'bridge'\]"),
+        (("ground", "ground", "bridge"), "one route per expert"),
+        (("ground", "bridge", "bridge", "bridge", "bridge"), "on the ground route must be at"),
+        (
+            ("ground", "bridge", "ground", "bridge", "bridge"),
+            r"increase strictly, got \[0\.0, 0\.0\]",
+        ),
+    ],
+)
+def test_bad_routes_name_the_parameter(routes: tuple[Any, ...], match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        ScheduleSpec((0.0, 5.0, 0.0, 2.0, 9.0), 1.0, routes)
+
+
+def test_an_expert_gets_the_channels_it_was_trained_on() -> None:
+    # The same crossing with and without the deck observer: the picked channels of the larger
+    # observation are the smaller one, step for step.
+    from maglev_env.physics.simulate import SimulationConfig
+
+    kwargs: dict[str, Any] = {
+        "observation": "estimate",
+        "speed_kmh": 120.0,
+        "simulation": SimulationConfig(approach_m=10.0),  # on the deck from the first second
+    }
+    deck = MaglevBridgeEnv(deck_observer=True, **kwargs)
+    plain = MaglevBridgeEnv(**kwargs)
+    cols = channels_of(deck.task.config, plain.task.config)
+    assert cols.size == plain.observation_space.shape[0] < deck.observation_space.shape[0]
+    seen: list[np.ndarray] = []
+
+    class Record:
+        name = "record"
+
+        def act(self, obs: np.ndarray) -> np.ndarray:
+            seen.append(obs)
+            return np.full(6, 0.3, dtype=np.float32)
+
+        def reset(self, mask: np.ndarray | None = None) -> None:
+            return None
+
+    select = ChannelSelect(Record(), cols)
+    obs_d, _ = deck.reset(seed=3)
+    obs_p, _ = plain.reset(seed=3)
+    for _ in range(200):
+        action = select.act(obs_d)
+        np.testing.assert_array_equal(seen[-1], obs_p)
+        obs_d, *_ = deck.step(action)
+        obs_p, *_ = plain.step(action)
+    assert np.abs(obs_d[cols.size :]).max() > 0.0  # the deck channels were there, and moving
+    with pytest.raises(ValueError, match="lacks the channel group"):
+        channels_of(plain.task.config, deck.task.config)
+
+
+def _plan(tmp_path: Path, name: str, env_id: str, deck: bool) -> Path:
+    data = yaml.safe_load((ROOT / "agents/schedules/wind.yml").read_text())
+    data["config"] = str(ROOT / data["config"])
+    data["env_id"] = env_id
+    if deck:
+        for expert in data["experts"]:
+            expert.setdefault("set", {})["env_kwargs.deck_observer"] = True
+            expert["set"].pop("eval_env_kwargs", None)
+    path = tmp_path / f"{name}.yml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_a_route_schedule_rides_each_route_as_the_run_trained_for_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    pytest.importorskip("stable_baselines3")
+    from agents import training
+    from agents.benchmark import benchmark, make_scenario, parse_controllers
+    from maglev_env.physics.params import PaperBridgeParams
+    from maglev_env.physics.simulate import SimulationConfig
+    from train import main as train_main
+
+    monkeypatch.setattr(training, "set_threads", lambda n: {})  # leave this process's threads
+    runs = {}
+    for route, env_id, deck in (
+        ("ground", "MaglevGround-v1", False),
+        ("bridge", "MaglevBridge-v1", True),
+    ):
+        runs[route] = tmp_path / route
+        argv = ["--schedule", str(_plan(tmp_path, route, env_id, deck)), "--seed", "2"]
+        argv += ["--total-timesteps", "200", "--n-envs", "2", "--no-benchmark", "--no-progress"]
+        assert train_main([*argv, "--jobs", "1", "--out", str(runs[route])]) == 0
+    out = combine(runs["ground"], runs["bridge"], tmp_path / "route")
+    spec, experts, record = read_schedule(out)
+    assert spec.routes == ("ground", "ground", "bridge", "bridge")
+    assert [name for name, _ in experts] == [
+        "ground_calm",
+        "ground_windy",
+        "bridge_calm",
+        "bridge_windy",
+    ]
+    assert record["routes_from"] == {"ground": str(runs["ground"]), "bridge": str(runs["bridge"])}
+
+    short = SimulationConfig(
+        approach_m=10.0, exit_m=10.0, bridge=PaperBridgeParams(side_span_m=10.0, main_span_m=20.0)
+    )
+    specs = parse_controllers(f"route={out},ground={runs['ground']},bridge={runs['bridge']}")
+    assert "(ground)" in specs[0].description and "(bridge)" in specs[0].description
+    assert specs[0].env_kwargs["deck_observer"] is True
+    scenarios = [make_scenario("ground", 150.0, 8.0), make_scenario("bridge", 150.0, 8.0)]
+    result = benchmark(specs, scenarios, episodes=1, env_kwargs={"simulation": short})
+    rows = {(r["controller"], r["scenario"]): r for r in result.rows}
+    for route, scenario in (("ground", "ground:150:8"), ("bridge", "bridge:150:8")):
+        for key in ("cabin_vertical_awk", "control_force_rms"):
+            assert rows["route", scenario][key] == rows[route, scenario][key]
+    assert (
+        rows["route", "ground:150:8"]["cabin_vertical_awk"]
+        != rows["bridge", "ground:150:8"]["cabin_vertical_awk"]
+    )
+
+    # A second combine into the same folder, or of a route schedule, is one line.
+    assert routes_main([str(runs["ground"]), str(runs["bridge"]), "--out", str(out)]) == 2
+    assert "exists" in capsys.readouterr().err
+    assert routes_main([str(out), str(runs["bridge"]), "--out", str(tmp_path / "r2")]) == 2
+    assert "is a route schedule already" in capsys.readouterr().err
+    assert not (tmp_path / "r2").exists()
+    assert yaml.safe_load((out / SCHEDULE_FILE).read_text())["experts"][0]["route"] == "ground"

@@ -58,12 +58,11 @@ from .physics.roughness import check_profile_size
 from .physics.simulate import SimulationConfig, check_steps
 from .physics.vehicle import BOGIE0, HEAVE, PITCH, ROLL, SWAY, YAW
 from .physics.wind import CALM_WIND_M_S, check_field_size
+from .rewards import REWARD_NAMES, REWARD_WEIGHTS
 
 Range = float | tuple[float, float]
 
 CONTROL_MODES = ("heave", "heave+guidance")
-REWARD_NAMES = ("reward_comfort", "reward_gap", "reward_effort", "reward_termination")
-_COMFORT, _GAP, _EFFORT, _TERMINATION = REWARD_NAMES  # the kernel's columns of ``terms``
 # Reward weights of the first environment version (registered as MaglevBridge-v0 and
 # MaglevGround-v0); the TaskConfig defaults are those of the current version.
 V0_REWARD = {"w_gap": 0.5, "w_effort": 0.05}
@@ -779,7 +778,6 @@ class SuspensionTask:
         from .physics import _kernel
 
         engine, cfg = self.engine, self.config
-        weights = [cfg.w_comfort, cfg.w_gap, cfg.w_effort, cfg.comfort_ref_m_s2**2]
         values = {
             **engine.kernel_constants(),
             "axes": [HEAVE, SWAY],
@@ -789,7 +787,7 @@ class SuspensionTask:
             "wk_sos": self.wk.sos,
             "wd_sos": self.wd.sos,
             "inv_limits": self._inv_limits,
-            "weights": [*weights, cfg.termination_cost, cfg.w_comfort_lateral],
+            "weights": [getattr(cfg, name) for name in REWARD_WEIGHTS],
             "geometry": [engine.x_start, engine.x_end, engine.bridge_length, engine.on_bridge],
             "bridge_scale": self._bridge_scale,
             "low": self._low,
@@ -826,7 +824,7 @@ class SuspensionTask:
             )
         self.prev_action = out["action_out"]
         t = out["terms"]  # column slices: half the time of iterating over t.T
-        terms = {_COMFORT: t[:, 0], _GAP: t[:, 1], _EFFORT: t[:, 2], _TERMINATION: t[:, 3]}
+        terms = {name: t[:, k] for k, name in enumerate(REWARD_NAMES)}
         return out["obs"], terms, out["terminated"], out["truncated"]
 
     def _weighted(self, mean_acc: FloatArray) -> tuple[FloatArray, FloatArray]:

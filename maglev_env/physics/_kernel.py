@@ -23,11 +23,14 @@ hands out.
 
 from __future__ import annotations
 
-import math
 import os
+from collections import namedtuple
 
 import numpy as np
 
+from ..rewards import REWARD_NAMES, REWARD_WEIGHTS, TERM, WEIGHT
+from . import _stages as st
+from . import _stages_soa as soa
 from ._jit import AVAILABLE, njit, numba, prange
 from ._layout import (  # noqa: F401 - the layout's names, read through this module too
     ARG,
@@ -44,7 +47,6 @@ from ._layout import (  # noqa: F401 - the layout's names, read through this mod
     Packed,
     unpack,
 )
-from .coupled import NONZERO_GROUPS
 
 # -- threads --------------------------------------------------------------------------------------
 #
@@ -203,8 +205,7 @@ TASK = PHYSICS.extend(
         Field("wk_sos", CONSTS, ("ns_wk", 6)),
         Field("wd_sos", CONSTS, ("ns_wd", 6)),
         Field("inv_limits", CONSTS, ("n_gap",)),  # 1 / safe band of each gap checked
-        # w_comfort, w_gap, w_effort, comfort_ref^2, termination cost, lateral comfort factor
-        Field("weights", CONSTS, (6,)),
+        Field("weights", CONSTS, (len(REWARD_WEIGHTS),)),  # by name: rewards.WEIGHT
         Field("geometry", CONSTS, (4,)),  # x_start, x_end, bridge length, on_bridge
         Field("bridge_scale", CONSTS, ("n",)),
         Field("low", CONSTS, ("n_obs",)),
@@ -220,7 +221,7 @@ TASK = PHYSICS.extend(
         Field("gap_max", ARG, ("b",), source="last_gap_max"),
         Field("action_out", OUT, ("b", "na")),  # the clipped actions
         Field("obs", OUT, ("b", "n_flat")),  # the history, flattened
-        Field("terms", OUT, ("b", 4)),  # reward terms, in REWARD_NAMES order
+        Field("terms", OUT, ("b", len(REWARD_NAMES))),  # by name: rewards.TERM
         Field("terminated", OUT, ("b",), B1),
         Field("truncated", OUT, ("b",), B1),
     ),
@@ -230,317 +231,96 @@ TASK = PHYSICS.extend(
 
 # -- the physics step ---------------------------------------------------------------------------
 
+# The PHYSICS fields by name, as the stages read them (``vw.kp``): one namedtuple of views.
+PhysicsViews = namedtuple("PhysicsViews", [f.name for f in PHYSICS.fields])  # type: ignore[misc]
 
-@njit(cache=True)
-def _solve_small(m: np.ndarray, x: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
-    """Solve m y = x for a small dense matrix by Gaussian elimination with partial pivoting,
-    in place: m is overwritten by its factor and x by the solution y (returned). In place, not
-    on copies: two allocations per substep were a tenth of a control step's cost."""
-    n = m.shape[0]
-    for k in range(n):
-        p = k
-        big = abs(m[k, k])
-        for i in range(k + 1, n):
-            if abs(m[i, k]) > big:
-                big = abs(m[i, k])
-                p = i
-        if p != k:
-            for j in range(n):
-                m[k, j], m[p, j] = m[p, j], m[k, j]
-            x[k], x[p] = x[p], x[k]
-        piv = m[k, k]
-        for i in range(k + 1, n):
-            f = m[i, k] / piv
-            if f != 0.0:
-                for j in range(k, n):
-                    m[i, j] -= f * m[k, j]
-                x[i] -= f * x[k]
-    for k in range(n - 1, -1, -1):
-        s = x[k]
-        for j in range(k + 1, n):
-            s -= m[k, j] * x[j]
-        x[k] = s / m[k, k]
-    return x
+
+@njit(cache=True, inline="always")
+def physics_views(pk):  # pragma: no cover - compiled
+    """Every PHYSICS field of ``pk`` as a view (a number for a scalar), in the layout's order
+    (``tests/physics/test_stages.py`` checks each against ``unpack`` by name)."""
+    return PhysicsViews(
+        unpack(pk, "use_rate"),
+        unpack(pk, "use_conv"),
+        unpack(pk, "rails"),
+        unpack(pk, "mode_rows"),
+        unpack(pk, "mode_nrows"),
+        unpack(pk, "row_modes"),
+        unpack(pk, "row_nmodes"),
+        unpack(pk, "e_nz"),
+        unpack(pk, "et_nz"),
+        unpack(pk, "coef"),
+        unpack(pk, "dt"),
+        unpack(pk, "x_start"),
+        unpack(pk, "contact_x"),
+        unpack(pk, "table"),
+        unpack(pk, "grid_scale"),
+        unpack(pk, "slope_table"),
+        unpack(pk, "wind_dt"),
+        unpack(pk, "yaw_deg"),
+        unpack(pk, "yaw_coeff"),
+        unpack(pk, "half_rho"),
+        unpack(pk, "aero_map"),
+        unpack(pk, "e_map"),
+        unpack(pk, "kp"),
+        unpack(pk, "cp"),
+        unpack(pk, "cr"),
+        unpack(pk, "static_load"),
+        unpack(pk, "lam"),
+        unpack(pk, "damp_g"),
+        unpack(pk, "mass_v"),
+        unpack(pk, "damp_v"),
+        unpack(pk, "a_vv_inv"),
+        unpack(pk, "p"),
+        unpack(pk, "pt"),
+        unpack(pk, "wm"),
+        unpack(pk, "control"),
+        unpack(pk, "out_phi"),
+        unpack(pk, "out_irr"),
+        unpack(pk, "out_rate"),
+        unpack(pk, "out_wind"),
+        unpack(pk, "out_gap"),
+        unpack(pk, "out_gap_rate"),
+        unpack(pk, "rough_x0"),
+        unpack(pk, "rough_dx"),
+        unpack(pk, "rough_vals"),
+        unpack(pk, "rough_slopes"),
+        unpack(pk, "wind_u"),
+        unpack(pk, "bridge_force"),
+        unpack(pk, "t"),
+        unpack(pk, "steps"),
+        unpack(pk, "speed"),
+        unpack(pk, "wind_speed"),
+        unpack(pk, "u"),
+        unpack(pk, "v"),
+        unpack(pk, "a"),
+        unpack(pk, "member_nz"),
+    )
 
 
 @njit(cache=True)
 def _advance_range(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
-    """Advance members ``b_lo .. b_hi - 1`` ``n_sub`` physics steps under the held ``control``.
+    """Advance members ``b_lo .. b_hi - 1`` ``n_sub`` physics steps under the held ``control``,
+    one member at a time (``_stages.advance_range``).
 
     ``pk``: PHYSICS arguments. State ``u, v, a``, clocks ``t`` and counters ``steps`` are
     updated in place; ``out_*`` receive the inputs at the final time (contact shapes,
     irregularity, its rate, wind at the vehicle) and the gap deviation and gap rate per primary
     element (guideway + irregularity minus magnet, as ``CrossingEngine.gap_signals``).
     """
-    a0, a1, a2, a3, a4, a5, a6, a7 = unpack(pk, "coef")
-    dt, x_start, use_rate = unpack(pk, "dt"), unpack(pk, "x_start"), unpack(pk, "use_rate") != 0
-    use_conv, slope = unpack(pk, "use_conv") != 0, unpack(pk, "slope_table")
-    contact_x, rails = unpack(pk, "contact_x"), unpack(pk, "rails")
-    table, grid_scale = unpack(pk, "table"), unpack(pk, "grid_scale")
-    rough_vals, rough_slopes = unpack(pk, "rough_vals"), unpack(pk, "rough_slopes")
-    rough_x0, rough_dx = unpack(pk, "rough_x0"), unpack(pk, "rough_dx")
-    wind_u, wind_dt = unpack(pk, "wind_u"), unpack(pk, "wind_dt")
-    bridge_force = unpack(pk, "bridge_force")
-    yaw_deg, yaw_coeff = unpack(pk, "yaw_deg"), unpack(pk, "yaw_coeff")
-    half_rho, aero_map, e_map = unpack(pk, "half_rho"), unpack(pk, "aero_map"), unpack(pk, "e_map")
-    kp, cp, cr = unpack(pk, "kp"), unpack(pk, "cp"), unpack(pk, "cr")
-    static_load, lam, damp_g = unpack(pk, "static_load"), unpack(pk, "lam"), unpack(pk, "damp_g")
-    mass_v, damp_v, a_vv_inv = unpack(pk, "mass_v"), unpack(pk, "damp_v"), unpack(pk, "a_vv_inv")
-    p, pt, wm = unpack(pk, "p"), unpack(pk, "pt"), unpack(pk, "wm")
-    t, steps = unpack(pk, "t"), unpack(pk, "steps")
-    speed, wind_speed = unpack(pk, "speed"), unpack(pk, "wind_speed")
-    u, v, a, control = unpack(pk, "u"), unpack(pk, "v"), unpack(pk, "a"), unpack(pk, "control")
-    out_phi, out_irr, out_rate = (
-        unpack(pk, "out_phi"),
-        unpack(pk, "out_irr"),
-        unpack(pk, "out_rate"),
-    )
-    out_wind, out_gap = unpack(pk, "out_wind"), unpack(pk, "out_gap")
-    out_gap_rate = unpack(pk, "out_gap_rate")
-    e_nz, et_nz, member_nz = unpack(pk, "e_nz"), unpack(pk, "et_nz"), unpack(pk, "member_nz")
-    md_nz, inv_nz = member_nz[NZ_MASS_DAMP], member_nz[NZ_A_VV_INV]
-    p_nz, pt_nz = member_nz[NZ_P], member_nz[NZ_PT]
-    n_dof = u.shape[1]
-    npr = kp.shape[0]
-    nc = npr // 2
-    nv = mass_v.shape[1]
-    n = n_dof - nv
-    n_grid = table.shape[0] if n > 0 else 0
-    n_rails = rough_vals.shape[1]
-    nx = rough_vals.shape[2]
-    nt = wind_u.shape[1]
-    ny = yaw_deg.shape[0]
-    phi = np.zeros((npr, n))
-    irr, rate, sv, gy = np.zeros(npr), np.zeros(npr), np.zeros(npr), np.zeros(npr)
-    f, y, z, u_new = np.zeros(n_dof), np.zeros(n_dof), np.zeros(n_dof), np.zeros(n_dof)
-    fa, rhs_v, rhs_g, yl = np.zeros(4), np.zeros(nv), np.zeros(n), np.zeros(n)
-    phi_l, wphi, s_mat = np.zeros((npr, n)), np.zeros((npr, n)), np.zeros((n, n))
-    q, cap = np.zeros((npr, npr)), np.zeros((npr, npr))
-    rhs_s, tmp, phix = np.zeros(npr), np.zeros(npr), np.zeros(npr)
-    # Convective rail rate Phi_t = V dPhi/dx and Psi = Phi + diag(c_p / D) Phi_t of the Schur /
-    # Woodbury solve (coupled module docstring); without it Psi is Phi itself.
-    phr, psi_buf, psi_l_buf = np.zeros((npr, n)), np.zeros((npr, n)), np.zeros((npr, n))
-    psi, psi_l = (psi_buf, psi_l_buf) if use_conv else (phi, phi_l)
-    for b in range(b_lo, b_hi):
-        for _ in range(n_sub):
-            tn = t[b] + dt
-            x = x_start + speed[b] * tn
-            # Contact shapes Phi (vertical rows, then lateral) from the per-magnet table.
-            for j in range(nc):
-                if n > 0:
-                    s = (x + contact_x[j]) * grid_scale
-                    if s >= 0.0 and s <= n_grid - 1:
-                        i0 = min(int(s), n_grid - 2)
-                        w = s - i0
-                        for r in range(2):
-                            for i in range(n):
-                                phi[r * nc + j, i] = (
-                                    table[i0, j, r, i] * (1.0 - w) + table[i0 + 1, j, r, i] * w
-                                )
-                                if use_conv:
-                                    phr[r * nc + j, i] = speed[b] * (
-                                        slope[i0, j, r, i] * (1.0 - w) + slope[i0 + 1, j, r, i] * w
-                                    )
-                    else:
-                        for r in range(2):
-                            for i in range(n):
-                                phi[r * nc + j, i] = phr[r * nc + j, i] = 0.0
-                # Roughness (Eq. 11) under magnet j on the member's grid.
-                s = (x + contact_x[j] - rough_x0) / rough_dx
-                s = min(max(s, 0.0), nx - 1.0)
-                k0 = min(int(s), nx - 2)
-                w = s - k0
-                rail = min(rails[j], n_rails - 1)
-                irr[j] = rough_vals[b, rail, k0] * (1.0 - w) + rough_vals[b, rail, k0 + 1] * w
-                rate[j] = speed[b] * (
-                    rough_slopes[b, rail, k0] * (1.0 - w) + rough_slopes[b, rail, k0 + 1] * w
-                )
-            # Wind tables, linear in time; quasi-steady cabin loads (Eq. 8-9).
-            st = min(max(tn / wind_dt, 0.0), nt - 1.0)
-            i0 = min(int(st), nt - 2)
-            wt = st - i0
-            uw = wind_u[b, i0] * (1.0 - wt) + wind_u[b, i0 + 1] * wt
-            cw = wind_speed[b] + uw
-            vr2 = cw * cw + speed[b] * speed[b]
-            yaw = math.degrees(math.atan2(abs(cw), speed[b]))
-            iy = 0
-            while iy < ny - 2 and yaw_deg[iy + 1] <= yaw:
-                iy += 1
-            wy = (yaw - yaw_deg[iy]) / (yaw_deg[iy + 1] - yaw_deg[iy])
-            sign = -1.0 if cw < 0.0 else 1.0
-            for c in range(4):
-                cc = yaw_coeff[iy, c] * (1.0 - wy) + yaw_coeff[iy + 1, c] * wy
-                fa[c] = half_rho * vr2 * cc * (1.0 if c == 1 else sign)
-            # Loads on the primary elements and F(t) (Eq. 10, B.1). The sums over E and the
-            # member matrices here and below skip their entries that are zero by construction
-            # (e_nz, member_nz): those terms add nothing (the same sums to the bit, but for
-            # the sign of an exact zero). Phi's zeros stay in: skipping them by index list
-            # measured slower in this scalar loop.
-            for k in range(npr):
-                sv[k] = kp[k, b] * irr[k] + control[b, k]
-                if use_rate:
-                    sv[k] += cr[k, b] * rate[k]
-            for i in range(n):
-                acc = bridge_force[b, i0, i] * (1.0 - wt) + bridge_force[b, i0 + 1, i] * wt
-                for k in range(npr):
-                    acc -= phi[k, i] * (sv[k] + static_load[k, b])
-                f[i] = acc
-            for m in range(nv):
-                acc = 0.0
-                for ix in range(et_nz[m, 0]):
-                    k = et_nz[m, 1 + ix]
-                    acc += sv[k] * e_map[k, m]
-                for c in range(4):
-                    acc += aero_map[m, c] * fa[c]
-                f[n + m] = acc
-            # Newmark step (CoupledSystem.step).
-            if use_conv:
-                for k in range(npr):
-                    ratio = cp[k, b] / (kp[k, b] + a1 * cp[k, b])
-                    for i in range(n):
-                        psi[k, i] = phi[k, i] + ratio * phr[k, i]
-            for i in range(n_dof):
-                y[i] = a1 * u[b, i] + a4 * v[b, i] + a5 * a[b, i]
-                z[i] = a0 * u[b, i] + a2 * v[b, i] + a3 * a[b, i]
-            for k in range(npr):
-                acc = 0.0
-                for ix in range(e_nz[k, 0]):
-                    m = e_nz[k, 1 + ix]
-                    acc += e_map[k, m] * y[n + m]
-                for i in range(n):
-                    acc -= phi[k, i] * y[i]
-                gy[k] = cp[k, b] * acc
-            for m in range(nv):
-                acc = f[n + m]
-                for ix in range(md_nz[m, 0]):
-                    mm = md_nz[m, 1 + ix]
-                    acc += mass_v[m, mm, b] * z[n + mm] + damp_v[m, mm, b] * y[n + mm]
-                for ix in range(et_nz[m, 0]):
-                    k = et_nz[m, 1 + ix]
-                    acc += gy[k] * e_map[k, m]
-                rhs_v[m] = acc
-            if n > 0:
-                for k in range(npr):
-                    acc = 0.0
-                    for ix in range(p_nz[k, 0]):
-                        m = p_nz[k, 1 + ix]
-                        acc += p[k, m, b] * rhs_v[m]
-                    tmp[k] = acc - gy[k]
-                for i in range(n):
-                    acc = f[i] + z[i] + damp_g[i, b] * y[i]
-                    for k in range(npr):
-                        acc += phi[k, i] * tmp[k]
-                    rhs_g[i] = acc
-                    yl[i] = acc / lam[i, b]
-            if n > 0 and n < npr:
-                # Fewer modes than primary elements: the n x n matrix diag(lam) + Phi^T W Phi
-                # that the Woodbury form inverts through npr x npr is cheaper to solve directly.
-                for k in range(npr):
-                    for j in range(n):
-                        acc = 0.0
-                        for kk in range(npr):
-                            acc += wm[k, kk, b] * psi[kk, j]
-                        wphi[k, j] = acc
-                for i in range(n):
-                    for j in range(n):
-                        acc = lam[i, b] if i == j else 0.0
-                        for k in range(npr):
-                            acc += phi[k, i] * wphi[k, j]
-                        s_mat[i, j] = acc
-                sol_g = _solve_small(s_mat, rhs_g)
-                for i in range(n):
-                    u_new[i] = sol_g[i]
-            elif n > 0:
-                for k in range(npr):
-                    for i in range(n):
-                        phi_l[k, i] = phi[k, i] / lam[i, b]
-                        if use_conv:  # else psi_l is phi_l
-                            psi_l[k, i] = psi[k, i] / lam[i, b]
-                for k in range(npr):
-                    for kk in range(npr):
-                        acc = 0.0
-                        for i in range(n):
-                            acc += psi_l[k, i] * phi[kk, i]
-                        q[k, kk] = acc
-                for k in range(npr):
-                    acc = 0.0
-                    for i in range(n):
-                        acc += psi[k, i] * yl[i]
-                    rhs_s[k] = acc
-                    for kk in range(npr):
-                        acc2 = 1.0 if k == kk else 0.0
-                        for r in range(npr):
-                            acc2 += q[k, r] * wm[r, kk, b]
-                        cap[k, kk] = acc2
-                sol = _solve_small(cap, rhs_s)
-                for k in range(npr):
-                    acc = 0.0
-                    for kk in range(npr):
-                        acc += wm[k, kk, b] * sol[kk]
-                    tmp[k] = acc
-                for i in range(n):
-                    acc = yl[i]
-                    for k in range(npr):
-                        acc -= phi_l[k, i] * tmp[k]
-                    u_new[i] = acc
-            if n > 0:  # Phi x of the new bridge coordinates, for the vehicle block
-                for k in range(npr):
-                    acc = 0.0
-                    for i in range(n):
-                        acc += psi[k, i] * u_new[i]
-                    phix[k] = acc
-            for m in range(nv):
-                acc = 0.0
-                for ix in range(inv_nz[m, 0]):
-                    mm = inv_nz[m, 1 + ix]
-                    acc += a_vv_inv[m, mm, b] * rhs_v[mm]
-                if n > 0:
-                    for ix in range(pt_nz[m, 0]):
-                        k = pt_nz[m, 1 + ix]
-                        acc += pt[m, k, b] * phix[k]
-                u_new[n + m] = acc
-            for i in range(n_dof):
-                a_new = a0 * (u_new[i] - u[b, i]) - a2 * v[b, i] - a3 * a[b, i]
-                v[b, i] += a6 * a[b, i] + a7 * a_new
-                a[b, i] = a_new
-                u[b, i] = u_new[i]
-            t[b] = tn
-            steps[b] += 1
-        for k in range(npr):
-            for i in range(n):
-                out_phi[b, k, i] = phi[k, i]
-            out_irr[b, k] = irr[k]
-            out_rate[b, k] = rate[k]
-        out_wind[b] = uw
-        for k in range(npr):
-            rel = 0.0
-            rel_v = 0.0
-            for m in range(nv):
-                rel += e_map[k, m] * u[b, n + m]
-                rel_v += e_map[k, m] * v[b, n + m]
-            for i in range(n):
-                rel -= phi[k, i] * u[b, i]
-                rel_v -= phi[k, i] * v[b, i] + phr[k, i] * u[b, i]
-            out_gap[b, k] = irr[k] - rel
-            out_gap_rate[b, k] = rate[k] - rel_v
+    st.advance_range(b_lo, b_hi, n_sub, physics_views(pk))
 
 
-# Rows of member_nz (coupled.NONZERO_GROUPS, checked at import): the index lists of the
-# per-member matrices the structure-of-arrays step sums over.
-NZ_MASS_DAMP, NZ_A_VV_INV, NZ_P, NZ_PT, NZ_WM = range(5)
-assert NONZERO_GROUPS == (("mass_v", "damp_v"), ("a_vv_inv",), ("p",), ("pt",), ("wm",))
-
-# Ranges of at least this many members take the structure-of-arrays step: each of its lane
-# loops carries a fixed cost (numba marks no array as free of aliases, so LLVM checks their
-# overlap at run time), which smaller blocks do not repay (measured: 0.3 x the scalar loop at 2
-# members, 0.7 x at 8, even at 16, 1.5 x at 256).
-SOA_MIN_MEMBERS = 16
-
-# Members per block of the structure-of-arrays step: wide enough for the lane loops to repay
-# their fixed cost, small enough for the block's scratch and member constants to stay in the
-# L2 cache over the substeps (256 members, us per member and substep in one process: 0.96 at
-# 32, 0.81 at 64, 0.89 at 128, 1.06 at 256).
-SOA_BLOCK = 64
+# Where the structure-of-arrays step's index lists and block sizes are declared (read here and
+# by the tests through this module).
+NZ_MASS_DAMP, NZ_A_VV_INV, NZ_P, NZ_PT, NZ_WM = (
+    st.NZ_MASS_DAMP,
+    st.NZ_A_VV_INV,
+    st.NZ_P,
+    st.NZ_PT,
+    st.NZ_WM,
+)
+SOA_MIN_MEMBERS, SOA_BLOCK = soa.SOA_MIN_MEMBERS, soa.SOA_BLOCK
 
 
 @njit(cache=True)
@@ -550,541 +330,38 @@ def _soa_applies(n, npr, n_sub):  # pragma: no cover - compiled
     return n < npr and n_sub > 0
 
 
-# Sums over rows of (rows, SOA_BLOCK) arrays into a (SOA_BLOCK,) accumulator, for all lanes at
-# once. Four rows per pass (fewer loads and stores of the accumulator), added one after the
-# other as the scalar loop adds them, so the result is the scalar loop's to the bit.
-
-
-@njit(cache=True, error_model="numpy")
-def _acc_dot_rows(acc, x, y, rows, n_rows, sign):  # pragma: no cover - compiled
-    """acc += sign * sum_r x[r] * y[r] over the rows ``rows[:n_rows]`` only (ascending, row by
-    row in order; sign is +1.0 or -1.0): the others hold structural zeros, whose terms add
-    nothing (the sum is the full one's to the bit, but for the sign of an exact zero)."""
-    q = 0
-    if sign > 0.0:
-        while q + 4 <= n_rows:
-            r0, r1, r2, r3 = rows[q], rows[q + 1], rows[q + 2], rows[q + 3]
-            for lane in range(acc.shape[0]):
-                acc[lane] = (
-                    ((acc[lane] + x[r0, lane] * y[r0, lane]) + x[r1, lane] * y[r1, lane])
-                    + x[r2, lane] * y[r2, lane]
-                ) + x[r3, lane] * y[r3, lane]
-            q += 4
-        while q < n_rows:
-            r0 = rows[q]
-            for lane in range(acc.shape[0]):
-                acc[lane] += x[r0, lane] * y[r0, lane]
-            q += 1
-    else:
-        while q + 4 <= n_rows:
-            r0, r1, r2, r3 = rows[q], rows[q + 1], rows[q + 2], rows[q + 3]
-            for lane in range(acc.shape[0]):
-                acc[lane] = (
-                    ((acc[lane] - x[r0, lane] * y[r0, lane]) - x[r1, lane] * y[r1, lane])
-                    - x[r2, lane] * y[r2, lane]
-                ) - x[r3, lane] * y[r3, lane]
-            q += 4
-        while q < n_rows:
-            r0 = rows[q]
-            for lane in range(acc.shape[0]):
-                acc[lane] -= x[r0, lane] * y[r0, lane]
-            q += 1
-
-
-@njit(cache=True, error_model="numpy")
-def _acc_scaled(acc, x, coef, first):  # pragma: no cover - compiled
-    """acc += sum_r x[r] * coef[r] over rows ``first ..`` of x (coef: one number per row)."""
-    n_rows = x.shape[0]
-    r = first
-    while r + 4 <= n_rows:
-        c0, c1, c2, c3 = (
-            coef[r - first],
-            coef[r + 1 - first],
-            coef[r + 2 - first],
-            coef[r + 3 - first],
-        )
-        for lane in range(acc.shape[0]):
-            acc[lane] = (
-                ((acc[lane] + x[r, lane] * c0) + x[r + 1, lane] * c1) + x[r + 2, lane] * c2
-            ) + x[r + 3, lane] * c3
-        r += 4
-    while r < n_rows:
-        c0 = coef[r - first]
-        for lane in range(acc.shape[0]):
-            acc[lane] += x[r, lane] * c0
-        r += 1
-
-
-@njit(cache=True, error_model="numpy")
-def _acc_dot2_rows(acc, x1, y1, x2, y2, nz):  # pragma: no cover - compiled
-    """acc += sum_r (x1[r] y1[r] + x2[r] y2[r]) over the rows ``nz[1 : 1 + nz[0]]`` only (a
-    nonzero_lists row, in order): the others hold zeros of both x1 and x2, whose terms add
-    nothing (the sum is the full one's to the bit, but for the sign of an exact zero)."""
-    n_rows = nz[0]
-    q = 1
-    while q + 2 <= n_rows + 1:
-        r0, r1 = nz[q], nz[q + 1]
-        for lane in range(acc.shape[0]):
-            acc[lane] = (
-                acc[lane] + (x1[r0, lane] * y1[r0, lane] + x2[r0, lane] * y2[r0, lane])
-            ) + (x1[r1, lane] * y1[r1, lane] + x2[r1, lane] * y2[r1, lane])
-        q += 2
-    while q < n_rows + 1:
-        r0 = nz[q]
-        for lane in range(acc.shape[0]):
-            acc[lane] += x1[r0, lane] * y1[r0, lane] + x2[r0, lane] * y2[r0, lane]
-        q += 1
-
-
-@njit(cache=True, error_model="numpy")
-def _acc_scaled_rows(acc, x, coef, nz, first):  # pragma: no cover - compiled
-    """:func:`_acc_scaled` over the entries ``nz[1 : 1 + nz[0]]`` of ``coef`` only (a
-    nonzero_lists row; the others are zero): acc += sum x[first + r] * coef[r]."""
-    n_rows = nz[0]
-    q = 1
-    while q + 4 <= n_rows + 1:
-        r0, r1, r2, r3 = nz[q], nz[q + 1], nz[q + 2], nz[q + 3]
-        c0, c1, c2, c3 = coef[r0], coef[r1], coef[r2], coef[r3]
-        x0, x1, x2, x3 = x[first + r0], x[first + r1], x[first + r2], x[first + r3]
-        for lane in range(acc.shape[0]):
-            acc[lane] = (((acc[lane] + x0[lane] * c0) + x1[lane] * c1) + x2[lane] * c2) + x3[
-                lane
-            ] * c3
-        q += 4
-    while q < n_rows + 1:
-        r0 = nz[q]
-        c0 = coef[r0]
-        x0 = x[first + r0]
-        for lane in range(acc.shape[0]):
-            acc[lane] += x0[lane] * c0
-        q += 1
-
-
-@njit(cache=True)
-def _gather_entries(dst, src, b0, nl, nz, n_rows, n_cols):  # pragma: no cover - compiled
-    """:func:`_gather_lanes` of the entries (r, nz[r, 1 + q]) of an (n_rows, n_cols) matrix
-    per member only, on its flattened (n_rows * n_cols, ...) views (the others stay as they
-    are: the step does not read them)."""
-    for r in range(n_rows):
-        for q in range(nz[r, 0]):
-            e = r * n_cols + nz[r, 1 + q]
-            _copy_lanes(dst[e], src[e, b0 : b0 + nl], nl)
-
-
-@njit(cache=True)
-def _gather_lanes(dst, src, b0, nl):  # pragma: no cover - compiled
-    """dst[e, lane] = src[e, b0 + lane]: a block's columns of a (..., B) field, the lanes past
-    ``nl`` repeating the last (a short block)."""
-    for e in range(src.shape[0]):
-        _copy_lanes(dst[e], src[e, b0 : b0 + nl], nl)
-
-
-@njit(cache=True)
-def _copy_lanes(out, row, nl):  # pragma: no cover - compiled
-    """out[:nl] = row (a block's contiguous slice of one row, indexed from 0: a plain copy
-    loop), the lanes past ``nl`` repeating the last (a short block)."""
-    for lane in range(nl):
-        out[lane] = row[lane]
-    for lane in range(nl, out.shape[0]):
-        out[lane] = row[nl - 1]
-
-
-@njit(cache=True, error_model="numpy")
-def _solve_small_soa(m, x, work):  # pragma: no cover - compiled
-    """:func:`_solve_small` for SOA_BLOCK systems side by side: m (n, n, W), x (n, W), the
-    last axis the members. Partial pivoting as there, lane by lane (rows are swapped in a lane
-    only where its pivot is off the diagonal); the elimination runs across the lanes.
-    ``work``: (W,)."""
-    n = m.shape[0]
-    for k in range(n):
-        for lane in range(x.shape[1]):
-            p = k
-            big = abs(m[k, k, lane])
-            for i in range(k + 1, n):
-                if abs(m[i, k, lane]) > big:
-                    big = abs(m[i, k, lane])
-                    p = i
-            if p != k:
-                for j in range(n):
-                    m[k, j, lane], m[p, j, lane] = m[p, j, lane], m[k, j, lane]
-                x[k, lane], x[p, lane] = x[p, lane], x[k, lane]
-        for i in range(k + 1, n):
-            for lane in range(x.shape[1]):
-                work[lane] = m[i, k, lane] / m[k, k, lane]
-            for j in range(k, n):
-                for lane in range(x.shape[1]):
-                    m[i, j, lane] -= work[lane] * m[k, j, lane]
-            for lane in range(x.shape[1]):
-                x[i, lane] -= work[lane] * x[k, lane]
-    for k in range(n - 1, -1, -1):
-        for lane in range(x.shape[1]):
-            work[lane] = x[k, lane]
-        for j in range(k + 1, n):
-            for lane in range(x.shape[1]):
-                work[lane] -= m[k, j, lane] * x[j, lane]
-        for lane in range(x.shape[1]):
-            x[k, lane] = work[lane] / m[k, k, lane]
-
-
 @njit(cache=True, error_model="numpy")
 def _advance_soa(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
-    """:func:`_advance_range` as a structure of arrays: the same arithmetic in the same order
-    for each member (the same results to the bit), with the members of a block of SOA_BLOCK as
-    the innermost loop of every operation, on (..., SOA_BLOCK) scratch and the block's member
-    constants gathered from their (..., B) storage, so that the compiler vectorises across
-    members. The per-member look-ups (contact shapes, roughness, wind, yaw coefficients) stay
-    scalar, lane by lane. Not for the Woodbury branch (``_soa_applies``).
+    """:func:`_advance_range` as a structure of arrays (``_stages_soa``): the same stages on
+    blocks of at most SOA_BLOCK members, the members the innermost loop of every operation
+    (the same results to the bit). Not for the Woodbury branch (``_soa_applies``).
 
-    ``pk``: PHYSICS arguments; the state (B, nd) is copied into the block's (nd, SOA_BLOCK)
-    scratch before its substeps and back after them.
+    ``pk``: PHYSICS arguments; each block's state is gathered into its (nd, W) working arrays
+    before its substeps and written back after them.
     """
-    a0, a1, a2, a3, a4, a5, a6, a7 = unpack(pk, "coef")
-    dt, x_start, use_rate = unpack(pk, "dt"), unpack(pk, "x_start"), unpack(pk, "use_rate") != 0
-    use_conv, slope = unpack(pk, "use_conv") != 0, unpack(pk, "slope_table")
-    contact_x, rails = unpack(pk, "contact_x"), unpack(pk, "rails")
-    table, grid_scale = unpack(pk, "table"), unpack(pk, "grid_scale")
-    rough_vals, rough_slopes = unpack(pk, "rough_vals"), unpack(pk, "rough_slopes")
-    rough_x0, rough_dx = unpack(pk, "rough_x0"), unpack(pk, "rough_dx")
-    wind_u, wind_dt = unpack(pk, "wind_u"), unpack(pk, "wind_dt")
-    bridge_force = unpack(pk, "bridge_force")
-    yaw_deg, yaw_coeff = unpack(pk, "yaw_deg"), unpack(pk, "yaw_coeff")
-    half_rho, aero_map, e_map = unpack(pk, "half_rho"), unpack(pk, "aero_map"), unpack(pk, "e_map")
-    kp, cp, cr = unpack(pk, "kp"), unpack(pk, "cp"), unpack(pk, "cr")
-    static_load, lam, damp_g = unpack(pk, "static_load"), unpack(pk, "lam"), unpack(pk, "damp_g")
-    mass_v, damp_v, a_vv_inv = unpack(pk, "mass_v"), unpack(pk, "damp_v"), unpack(pk, "a_vv_inv")
-    p, pt, wm = unpack(pk, "p"), unpack(pk, "pt"), unpack(pk, "wm")
-    t, steps = unpack(pk, "t"), unpack(pk, "steps")
-    speed, wind_speed = unpack(pk, "speed"), unpack(pk, "wind_speed")
-    u, v, a, control = unpack(pk, "u"), unpack(pk, "v"), unpack(pk, "a"), unpack(pk, "control")
-    out_phi, out_irr, out_rate = (
-        unpack(pk, "out_phi"),
-        unpack(pk, "out_irr"),
-        unpack(pk, "out_rate"),
-    )
-    out_wind, out_gap = unpack(pk, "out_wind"), unpack(pk, "out_gap")
-    out_gap_rate = unpack(pk, "out_gap_rate")
-    mode_rows, mode_nrows = unpack(pk, "mode_rows"), unpack(pk, "mode_nrows")
-    row_modes, row_nmodes = unpack(pk, "row_modes"), unpack(pk, "row_nmodes")
-    e_nz, et_nz, member_nz = unpack(pk, "e_nz"), unpack(pk, "et_nz"), unpack(pk, "member_nz")
-    n_dof, n_b = u.shape[1], u.shape[0]
-    npr = kp.shape[0]
-    nc = npr // 2
-    nv = mass_v.shape[0]
-    n = n_dof - nv
-    n_grid = table.shape[0] if n > 0 else 0
-    n_rails = rough_vals.shape[1]
-    nx = rough_vals.shape[2]
-    nt = wind_u.shape[1]
-    ny = yaw_deg.shape[0]
     if b_hi <= b_lo:
         return
+    vw = physics_views(pk)
     # Lanes per block: the members split evenly into blocks of at most SOA_BLOCK. A run-time
     # value on purpose: with a constant one LLVM unrolls the lane loops fully and leaves them
     # scalar (numba runs no SLP vectoriser); with a run-time one it vectorises them.
     n_blocks = (b_hi - b_lo + SOA_BLOCK - 1) // SOA_BLOCK
     W = (b_hi - b_lo + n_blocks - 1) // n_blocks
-    # The block's state and member constants, (..., W): contiguous rows indexed by the lane.
-    uu, vv, aa = np.zeros((n_dof, W)), np.zeros((n_dof, W)), np.zeros((n_dof, W))
-    y, z, u_new = np.zeros((n_dof, W)), np.zeros((n_dof, W)), np.zeros((n_dof, W))
-    f, rhs_v = np.zeros((n_dof, W)), np.zeros((nv, W))
-    kp_b, cp_b, cr_b, sl_b = (
-        np.zeros((npr, W)),
-        np.zeros((npr, W)),
-        np.zeros((npr, W)),
-        np.zeros((npr, W)),
-    )
-    lam_b, damp_g_b = np.zeros((n, W)), np.zeros((n, W))
-    mass_v_b, damp_v_b, a_vv_inv_b = (
-        np.zeros((nv, nv, W)),
-        np.zeros((nv, nv, W)),
-        np.zeros((nv, nv, W)),
-    )
-    p_b, pt_b, wm_b = np.zeros((npr, nv, W)), np.zeros((nv, npr, W)), np.zeros((npr, npr, W))
-    # Phi (and Psi) in both orders: rows of a primary element (npr, n, W) and rows of a mode
-    # (n, npr, W), so that each sum below runs over contiguous (rows, W) slices.
-    phi, phr = np.zeros((npr, n, W)), np.zeros((npr, n, W))
-    phi_t = np.zeros((n, npr, W))
-    psi_own, psi_t_own = np.zeros((npr, n, W)), np.zeros((n, npr, W))
-    psi, psi_t = (psi_own, psi_t_own) if use_conv else (phi, phi_t)
-    wphi_t, s_mat = np.zeros((n, npr, W)), np.zeros((n, n, W))
-    irr, rate, sv, gy = (
-        np.zeros((npr, W)),
-        np.zeros((npr, W)),
-        np.zeros((npr, W)),
-        np.zeros((npr, W)),
-    )
-    svl = np.zeros((npr, W))
-    ctl, tmp, phix = np.zeros((npr, W)), np.zeros((npr, W)), np.zeros((npr, W))
-    fa, rhs_g = np.zeros((4, W)), np.zeros((n, W))
-    tn, uw, wt, work = np.zeros(W), np.zeros(W), np.zeros(W), np.zeros(W)
-    e_map_t = np.ascontiguousarray(e_map.T)  # (nv, npr): E's column m as a row
-    src, cell = np.zeros(W, dtype=np.int64), np.zeros(W, dtype=np.int64)
-    md_nz, inv_nz = member_nz[NZ_MASS_DAMP], member_nz[NZ_A_VV_INV]
-    p_nz, pt_nz, wm_nz = member_nz[NZ_P], member_nz[NZ_PT], member_nz[NZ_WM]
-    # The terms of Wm Psi and Phi^T (Wm Psi) that are not zero by construction: wm_psi_nz[k, j]
-    # the rows of Psi's column j (mode j's rows) where row k of Wm is not zero; s_nz[i, j] the
-    # rows of mode i where (Wm Psi)[:, j] is not (an empty list: the entry is zero).
-    wm_psi_nz = np.zeros((npr, n, npr + 1), dtype=np.int64)
-    s_nz = np.zeros((n, n, npr + 1), dtype=np.int64)
-    in_row = np.zeros(npr, dtype=np.bool_)
-    for k in range(npr):
-        in_row[:] = False
-        for q in range(wm_nz[k, 0]):
-            in_row[wm_nz[k, 1 + q]] = True
-        for j in range(n):
-            c = 0
-            for q in range(mode_nrows[j]):
-                if in_row[mode_rows[j, q]]:
-                    c += 1
-                    wm_psi_nz[k, j, c] = mode_rows[j, q]
-            wm_psi_nz[k, j, 0] = c
-    for i in range(n):
-        for j in range(n):
-            c = 0
-            for q in range(mode_nrows[i]):
-                k = mode_rows[i, q]
-                if wm_psi_nz[k, j, 0] > 0:
-                    c += 1
-                    s_nz[i, j, c] = k
-            s_nz[i, j, 0] = c
-    xl, sp, w0, w1 = np.zeros(W), np.zeros(W), np.zeros(W), np.zeros(W)
+    sw = soa.soa_work(vw, W)
+    tn, xl, sp = sw.tn, sw.xl, sw.sp
     for b0 in range(b_lo, b_hi, W):
-        # Lanes past the last member of a short block repeat it (results not written back).
         nl = min(W, b_hi - b0)
-        for lane in range(W):
-            src[lane] = b0 + min(lane, nl - 1)
-        for lane in range(W):
-            b = src[lane]
-            tn[lane] = t[b]
-            sp[lane] = speed[b]
-            for i in range(n_dof):
-                uu[i, lane] = u[b, i]
-                vv[i, lane] = v[b, i]
-                aa[i, lane] = a[b, i]
-            for k in range(npr):
-                ctl[k, lane] = control[b, k]
-        _gather_lanes(kp_b, kp, b0, nl)
-        _gather_lanes(cp_b, cp, b0, nl)
-        _gather_lanes(cr_b, cr, b0, nl)
-        _gather_lanes(sl_b, static_load, b0, nl)
-        _gather_lanes(lam_b, lam, b0, nl)
-        _gather_lanes(damp_g_b, damp_g, b0, nl)
-        # The matrices' entries that the sums below read (member_nz) only.
-        for dst, full in ((mass_v_b, mass_v), (damp_v_b, damp_v)):
-            _gather_entries(
-                dst.reshape((nv * nv, W)), full.reshape((nv * nv, n_b)), b0, nl, md_nz, nv, nv
-            )
-        _gather_entries(
-            a_vv_inv_b.reshape((nv * nv, W)),
-            a_vv_inv.reshape((nv * nv, n_b)),
-            b0,
-            nl,
-            inv_nz,
-            nv,
-            nv,
-        )
-        _gather_entries(
-            p_b.reshape((npr * nv, W)), p.reshape((npr * nv, n_b)), b0, nl, p_nz, npr, nv
-        )
-        _gather_entries(
-            pt_b.reshape((nv * npr, W)), pt.reshape((nv * npr, n_b)), b0, nl, pt_nz, nv, npr
-        )
-        _gather_entries(
-            wm_b.reshape((npr * npr, W)), wm.reshape((npr * npr, n_b)), b0, nl, wm_nz, npr, npr
-        )
+        soa.gather_block(vw, sw, b0, nl)
         for _ in range(n_sub):
-            # Contact shapes Phi at t_n+1 from the per-magnet table (as _advance_range): the
-            # grid cell and weights lane by lane, then the rows for all lanes at once (a zero
-            # weight pair off the bridge gives Phi = 0 there).
             for lane in range(W):
-                tn[lane] = tn[lane] + dt
-                xl[lane] = x_start + sp[lane] * tn[lane]
-            if n > 0:
-                for j in range(nc):
-                    for lane in range(W):
-                        s = (xl[lane] + contact_x[j]) * grid_scale
-                        if s >= 0.0 and s <= n_grid - 1:
-                            i0 = min(int(s), n_grid - 2)
-                            w = s - i0
-                            cell[lane] = i0
-                            w0[lane] = 1.0 - w
-                            w1[lane] = w
-                        else:
-                            cell[lane] = 0
-                            w0[lane] = w1[lane] = 0.0
-                    for r in range(2):
-                        k = r * nc + j
-                        for i in range(n):
-                            for lane in range(W):
-                                value = (
-                                    table[cell[lane], j, r, i] * w0[lane]
-                                    + table[cell[lane] + 1, j, r, i] * w1[lane]
-                                )
-                                phi[k, i, lane] = value
-                                phi_t[i, k, lane] = value
-                            if use_conv:
-                                for lane in range(W):
-                                    phr[k, i, lane] = sp[lane] * (
-                                        slope[cell[lane], j, r, i] * w0[lane]
-                                        + slope[cell[lane] + 1, j, r, i] * w1[lane]
-                                    )
-            # The other inputs, member by member (gathers from the member's tables).
-            for lane in range(W):
-                b = src[lane]
-                x = xl[lane]
-                for j in range(nc):
-                    # Roughness (Eq. 11) under magnet j on the member's grid.
-                    s = (x + contact_x[j] - rough_x0) / rough_dx
-                    s = min(max(s, 0.0), nx - 1.0)
-                    k0 = min(int(s), nx - 2)
-                    w = s - k0
-                    rail = min(rails[j], n_rails - 1)
-                    irr[j, lane] = (
-                        rough_vals[b, rail, k0] * (1.0 - w) + rough_vals[b, rail, k0 + 1] * w
-                    )
-                    rate[j, lane] = speed[b] * (
-                        rough_slopes[b, rail, k0] * (1.0 - w) + rough_slopes[b, rail, k0 + 1] * w
-                    )
-                # Wind tables, linear in time; quasi-steady cabin loads (Eq. 8-9).
-                st = min(max(tn[lane] / wind_dt, 0.0), nt - 1.0)
-                i0 = min(int(st), nt - 2)
-                wt[lane] = st - i0
-                uw[lane] = wind_u[b, i0] * (1.0 - wt[lane]) + wind_u[b, i0 + 1] * wt[lane]
-                cw = wind_speed[b] + uw[lane]
-                vr2 = cw * cw + speed[b] * speed[b]
-                yaw = math.degrees(math.atan2(abs(cw), speed[b]))
-                iy = 0
-                while iy < ny - 2 and yaw_deg[iy + 1] <= yaw:
-                    iy += 1
-                wy = (yaw - yaw_deg[iy]) / (yaw_deg[iy + 1] - yaw_deg[iy])
-                sign = -1.0 if cw < 0.0 else 1.0
-                for c in range(4):
-                    cc = yaw_coeff[iy, c] * (1.0 - wy) + yaw_coeff[iy + 1, c] * wy
-                    fa[c, lane] = half_rho * vr2 * cc * (1.0 if c == 1 else sign)
-                for i in range(n):
-                    f[i, lane] = (
-                        bridge_force[b, i0, i] * (1.0 - wt[lane])
-                        + bridge_force[b, i0 + 1, i] * wt[lane]
-                    )
-            # Loads on the primary elements and F(t) (Eq. 10, B.1).
-            for k in range(npr):
-                for lane in range(W):
-                    sv[k, lane] = kp_b[k, lane] * irr[k, lane] + ctl[k, lane]
-                if use_rate:
-                    for lane in range(W):
-                        sv[k, lane] += cr_b[k, lane] * rate[k, lane]
-                for lane in range(W):
-                    svl[k, lane] = sv[k, lane] + sl_b[k, lane]
-            for i in range(n):
-                _acc_dot_rows(f[i], phi_t[i], svl, mode_rows[i], mode_nrows[i], -1.0)
-            for m in range(nv):
-                fm = f[n + m]
-                for lane in range(W):
-                    fm[lane] = 0.0
-                _acc_scaled_rows(fm, sv, e_map_t[m], et_nz[m], 0)
-                _acc_scaled(fm, fa, aero_map[m], 0)
-            # Newmark step (CoupledSystem.step).
-            if use_conv:
-                for k in range(npr):
-                    for lane in range(W):
-                        work[lane] = cp_b[k, lane] / (kp_b[k, lane] + a1 * cp_b[k, lane])
-                    for i in range(n):
-                        for lane in range(W):
-                            value = phi[k, i, lane] + work[lane] * phr[k, i, lane]
-                            psi[k, i, lane] = value
-                            psi_t[i, k, lane] = value
-            for i in range(n_dof):
-                for lane in range(W):
-                    y[i, lane] = a1 * uu[i, lane] + a4 * vv[i, lane] + a5 * aa[i, lane]
-                    z[i, lane] = a0 * uu[i, lane] + a2 * vv[i, lane] + a3 * aa[i, lane]
-            for k in range(npr):
-                for lane in range(W):
-                    work[lane] = 0.0
-                _acc_scaled_rows(work, y, e_map[k], e_nz[k], n)
-                _acc_dot_rows(work, phi[k], y, row_modes[k], row_nmodes[k], -1.0)
-                for lane in range(W):
-                    gy[k, lane] = cp_b[k, lane] * work[lane]
-            for m in range(nv):
-                for lane in range(W):
-                    rhs_v[m, lane] = f[n + m, lane]
-                _acc_dot2_rows(rhs_v[m], mass_v_b[m], z[n:], damp_v_b[m], y[n:], md_nz[m])
-                _acc_scaled_rows(rhs_v[m], gy, e_map_t[m], et_nz[m], 0)
-            if n > 0:
-                for k in range(npr):
-                    for lane in range(W):
-                        work[lane] = 0.0
-                    _acc_dot_rows(work, p_b[k], rhs_v, p_nz[k, 1:], p_nz[k, 0], 1.0)
-                    for lane in range(W):
-                        tmp[k, lane] = work[lane] - gy[k, lane]
-                for i in range(n):
-                    for lane in range(W):
-                        rhs_g[i, lane] = f[i, lane] + z[i, lane] + damp_g_b[i, lane] * y[i, lane]
-                    _acc_dot_rows(rhs_g[i], phi_t[i], tmp, mode_rows[i], mode_nrows[i], 1.0)
-                # diag(lam) + Phi^T Wm Psi, solved directly (n < npr: _soa_applies).
-                for k in range(npr):
-                    for j in range(n):
-                        for lane in range(W):
-                            work[lane] = 0.0
-                        nz = wm_psi_nz[k, j]
-                        _acc_dot_rows(work, wm_b[k], psi_t[j], nz[1:], nz[0], 1.0)
-                        for lane in range(W):
-                            wphi_t[j, k, lane] = work[lane]
-                for i in range(n):
-                    for j in range(n):
-                        sij = s_mat[i, j]
-                        for lane in range(W):
-                            sij[lane] = lam_b[i, lane] if i == j else 0.0
-                        nz = s_nz[i, j]
-                        _acc_dot_rows(sij, phi_t[i], wphi_t[j], nz[1:], nz[0], 1.0)
-                _solve_small_soa(s_mat, rhs_g, work)
-                for i in range(n):
-                    for lane in range(W):
-                        u_new[i, lane] = rhs_g[i, lane]
-                # Phi x of the new bridge coordinates, for the vehicle block.
-                for k in range(npr):
-                    for lane in range(W):
-                        phix[k, lane] = 0.0
-                    _acc_dot_rows(phix[k], psi[k], u_new, row_modes[k], row_nmodes[k], 1.0)
-            for m in range(nv):
-                um = u_new[n + m]
-                for lane in range(W):
-                    um[lane] = 0.0
-                _acc_dot_rows(um, a_vv_inv_b[m], rhs_v, inv_nz[m, 1:], inv_nz[m, 0], 1.0)
-                if n > 0:
-                    _acc_dot_rows(um, pt_b[m], phix, pt_nz[m, 1:], pt_nz[m, 0], 1.0)
-            for i in range(n_dof):
-                for lane in range(W):
-                    a_new = (
-                        a0 * (u_new[i, lane] - uu[i, lane]) - a2 * vv[i, lane] - a3 * aa[i, lane]
-                    )
-                    vv[i, lane] += a6 * aa[i, lane] + a7 * a_new
-                    aa[i, lane] = a_new
-                    uu[i, lane] = u_new[i, lane]
-        for lane in range(nl):
-            b = b0 + lane
-            t[b] = tn[lane]
-            steps[b] += n_sub
-            for i in range(n_dof):
-                u[b, i] = uu[i, lane]
-                v[b, i] = vv[i, lane]
-                a[b, i] = aa[i, lane]
-            for k in range(npr):
-                for i in range(n):
-                    out_phi[b, k, i] = phi[k, i, lane]
-                out_irr[b, k] = irr[k, lane]
-                out_rate[b, k] = rate[k, lane]
-            out_wind[b] = uw[lane]
-            for k in range(npr):
-                rel = 0.0
-                rel_v = 0.0
-                for m in range(nv):
-                    rel += e_map[k, m] * uu[n + m, lane]
-                    rel_v += e_map[k, m] * vv[n + m, lane]
-                for i in range(n):
-                    rel -= phi[k, i, lane] * uu[i, lane]
-                    rel_v -= phi[k, i, lane] * vv[i, lane] + phr[k, i, lane] * uu[i, lane]
-                out_gap[b, k] = irr[k, lane] - rel
-                out_gap_rate[b, k] = rate[k, lane] - rel_v
+                tn[lane] = tn[lane] + vw.dt
+                xl[lane] = vw.x_start + sp[lane] * tn[lane]
+            soa.contact_shapes(vw, sw)
+            soa.roughness(vw, sw)
+            soa.wind_loads(vw, sw)
+            soa.external_force(vw, sw)
+            soa.newmark_step(vw, sw)
+        soa.gap_signals(vw, sw, b0, nl, n_sub)
 
 
 @njit(cache=True)
@@ -1207,7 +484,7 @@ def _task_post(pk, b_lo, b_hi):  # pragma: no cover - compiled
     gap_max = unpack(pk, "gap_max")
     n = u.shape[1] - v_start.shape[1]
     heave, sway = axes[0], axes[1]
-    w_comfort, w_gap, w_effort, ref2, term_cost, w_lat = weights
+    ref2 = weights[WEIGHT.comfort_ref_m_s2] ** 2
     x_start, x_end, length, on_bridge = geometry
     n_hist, n_obs = history.shape[1], history.shape[2]
     nv = v_start.shape[1]
@@ -1241,10 +518,17 @@ def _task_post(pk, b_lo, b_hi):  # pragma: no cover - compiled
         for j in range(na):
             effort += action[b, j] * action[b, j]
         remaining = max(max_control_steps[b] - control_steps[b], 0)
-        terms[b, 0] = -w_comfort * (a_wz * a_wz + w_lat * a_wy * a_wy) / ref2
-        terms[b, 1] = -(w_gap / n_gap) * ratio2
-        terms[b, 2] = -(w_effort / na) * effort
-        terms[b, 3] = -term_cost * remaining * (1.0 if term else 0.0)
+        # The reward terms (SuspensionTask.step), each in its column.
+        terms[b, TERM.comfort] = (
+            -weights[WEIGHT.w_comfort]
+            * (a_wz * a_wz + weights[WEIGHT.w_comfort_lateral] * a_wy * a_wy)
+            / ref2
+        )
+        terms[b, TERM.gap] = -(weights[WEIGHT.w_gap] / n_gap) * ratio2
+        terms[b, TERM.effort] = -(weights[WEIGHT.w_effort] / na) * effort
+        terms[b, TERM.termination] = (
+            -weights[WEIGHT.termination_cost] * remaining * (1.0 if term else 0.0)
+        )
         # Sources in the order of SuspensionTask._source_plan.
         k = 0
         for j in range(npr):

@@ -504,3 +504,17 @@ def test_a_member_with_new_nonzero_entries_is_stepped_in_full(on_bridge: bool) -
     # The coupling moves member 7's cabin sideways under heave-only excitation (calm members
     # and the coupled one differ), so the test sees the new entries act.
     assert not np.allclose(ref.state.u[7], ref.state.u[6])
+
+
+@needs_numba
+def test_physics_views_name_every_field_as_unpack_does() -> None:
+    # The views are built positionally in the layout's order: a field out of place would hand a
+    # stage another field's values, which the distinct values of each field show.
+    pk, _, _ = _packed_args(_kernel.PHYSICS)
+    physics = pk[: _kernel.N_PHYSICS]
+    views = _kernel.physics_views(physics)
+    assert views._fields == tuple(f.name for f in _kernel.PHYSICS.fields)
+    for f in _kernel.PHYSICS.fields:
+        got, want = getattr(views, f.name), _kernel.unpack(physics, f.name)
+        assert np.asarray(got).dtype == np.asarray(want).dtype, f.name
+        np.testing.assert_array_equal(got, want, err_msg=f.name)

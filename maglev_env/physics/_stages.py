@@ -1,0 +1,316 @@
+"""The scalar physics step (:func:`advance_range`: one member at a time, for batches below
+SOA_MIN_MEMBERS and for the Woodbury branch) and what it shares with the structure-of-arrays
+step (``_stages_soa``): the rows of ``member_nz`` and the small dense solve.
+
+The scalar step is one loop whose sections are the stages of the structure-of-arrays step, in
+the same order and with the same arithmetic (contact shapes, roughness, wind loads, external
+force, Newmark step, gap signals; each named after its numpy counterpart), so that the two agree
+to the bit. It is not cut into functions: every array that crosses a function boundary inside
+numba's compiled code costs a reference count increment and decrement, which per substep of
+one member made the step 1.5 times slower (docs/performance.md, "The kernel in stages").
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import njit
+from .coupled import NONZERO_GROUPS
+
+# Rows of member_nz (coupled.NONZERO_GROUPS, checked at import): the index lists of the
+# per-member matrices the sums skip the structural zeros of.
+NZ_MASS_DAMP, NZ_A_VV_INV, NZ_P, NZ_PT, NZ_WM = range(5)
+assert NONZERO_GROUPS == (("mass_v", "damp_v"), ("a_vv_inv",), ("p",), ("pt",), ("wm",))
+
+
+@njit(cache=True, inline="always")
+def advance_range(b_lo, b_hi, n_sub, vw):  # pragma: no cover - compiled
+    """Advance members ``b_lo .. b_hi - 1`` ``n_sub`` physics steps under the held ``control``,
+    one member at a time; ``vw``: the PHYSICS views (``_kernel._advance_range`` says what
+    is updated and written).
+    """
+    a0, a1, a2, a3, a4, a5, a6, a7 = vw.coef
+    dt, x_start, use_rate = vw.dt, vw.x_start, vw.use_rate != 0
+    use_conv, slope = vw.use_conv != 0, vw.slope_table
+    contact_x, rails = vw.contact_x, vw.rails
+    table, grid_scale = vw.table, vw.grid_scale
+    rough_vals, rough_slopes = vw.rough_vals, vw.rough_slopes
+    rough_x0, rough_dx = vw.rough_x0, vw.rough_dx
+    wind_u, wind_dt = vw.wind_u, vw.wind_dt
+    bridge_force = vw.bridge_force
+    yaw_deg, yaw_coeff = vw.yaw_deg, vw.yaw_coeff
+    half_rho, aero_map, e_map = vw.half_rho, vw.aero_map, vw.e_map
+    kp, cp, cr = vw.kp, vw.cp, vw.cr
+    static_load, lam, damp_g = vw.static_load, vw.lam, vw.damp_g
+    mass_v, damp_v, a_vv_inv = vw.mass_v, vw.damp_v, vw.a_vv_inv
+    p, pt, wm = vw.p, vw.pt, vw.wm
+    t, steps = vw.t, vw.steps
+    speed, wind_speed = vw.speed, vw.wind_speed
+    u, v, a, control = vw.u, vw.v, vw.a, vw.control
+    out_phi, out_irr, out_rate = (
+        vw.out_phi,
+        vw.out_irr,
+        vw.out_rate,
+    )
+    out_wind, out_gap = vw.out_wind, vw.out_gap
+    out_gap_rate = vw.out_gap_rate
+    e_nz, et_nz, member_nz = vw.e_nz, vw.et_nz, vw.member_nz
+    md_nz, inv_nz = member_nz[NZ_MASS_DAMP], member_nz[NZ_A_VV_INV]
+    p_nz, pt_nz = member_nz[NZ_P], member_nz[NZ_PT]
+    n_dof = u.shape[1]
+    npr = kp.shape[0]
+    nc = npr // 2
+    nv = mass_v.shape[1]
+    n = n_dof - nv
+    n_grid = table.shape[0] if n > 0 else 0
+    n_rails = rough_vals.shape[1]
+    nx = rough_vals.shape[2]
+    nt = wind_u.shape[1]
+    ny = yaw_deg.shape[0]
+    phi = np.zeros((npr, n))
+    irr, rate, sv, gy = np.zeros(npr), np.zeros(npr), np.zeros(npr), np.zeros(npr)
+    f, y, z, u_new = np.zeros(n_dof), np.zeros(n_dof), np.zeros(n_dof), np.zeros(n_dof)
+    fa, rhs_v, rhs_g, yl = np.zeros(4), np.zeros(nv), np.zeros(n), np.zeros(n)
+    phi_l, wphi, s_mat = np.zeros((npr, n)), np.zeros((npr, n)), np.zeros((n, n))
+    q, cap = np.zeros((npr, npr)), np.zeros((npr, npr))
+    rhs_s, tmp, phix = np.zeros(npr), np.zeros(npr), np.zeros(npr)
+    # Convective rail rate Phi_t = V dPhi/dx and Psi = Phi + diag(c_p / D) Phi_t of the Schur /
+    # Woodbury solve (coupled module docstring); without it Psi is Phi itself.
+    phr, psi_buf, psi_l_buf = np.zeros((npr, n)), np.zeros((npr, n)), np.zeros((npr, n))
+    psi, psi_l = (psi_buf, psi_l_buf) if use_conv else (phi, phi_l)
+    for b in range(b_lo, b_hi):
+        for _ in range(n_sub):
+            tn = t[b] + dt
+            x = x_start + speed[b] * tn
+            # Contact shapes Phi (vertical rows, then lateral) from the per-magnet table.
+            for j in range(nc):
+                if n > 0:
+                    s = (x + contact_x[j]) * grid_scale
+                    if s >= 0.0 and s <= n_grid - 1:
+                        i0 = min(int(s), n_grid - 2)
+                        w = s - i0
+                        for r in range(2):
+                            for i in range(n):
+                                phi[r * nc + j, i] = (
+                                    table[i0, j, r, i] * (1.0 - w) + table[i0 + 1, j, r, i] * w
+                                )
+                                if use_conv:
+                                    phr[r * nc + j, i] = speed[b] * (
+                                        slope[i0, j, r, i] * (1.0 - w) + slope[i0 + 1, j, r, i] * w
+                                    )
+                    else:
+                        for r in range(2):
+                            for i in range(n):
+                                phi[r * nc + j, i] = phr[r * nc + j, i] = 0.0
+                # Roughness (Eq. 11) under magnet j on the member's grid.
+                s = (x + contact_x[j] - rough_x0) / rough_dx
+                s = min(max(s, 0.0), nx - 1.0)
+                k0 = min(int(s), nx - 2)
+                w = s - k0
+                rail = min(rails[j], n_rails - 1)
+                irr[j] = rough_vals[b, rail, k0] * (1.0 - w) + rough_vals[b, rail, k0 + 1] * w
+                rate[j] = speed[b] * (
+                    rough_slopes[b, rail, k0] * (1.0 - w) + rough_slopes[b, rail, k0 + 1] * w
+                )
+            # Wind tables, linear in time; quasi-steady cabin loads (Eq. 8-9).
+            st = min(max(tn / wind_dt, 0.0), nt - 1.0)
+            i0 = min(int(st), nt - 2)
+            wt = st - i0
+            uw = wind_u[b, i0] * (1.0 - wt) + wind_u[b, i0 + 1] * wt
+            cw = wind_speed[b] + uw
+            vr2 = cw * cw + speed[b] * speed[b]
+            yaw = math.degrees(math.atan2(abs(cw), speed[b]))
+            iy = 0
+            while iy < ny - 2 and yaw_deg[iy + 1] <= yaw:
+                iy += 1
+            wy = (yaw - yaw_deg[iy]) / (yaw_deg[iy + 1] - yaw_deg[iy])
+            sign = -1.0 if cw < 0.0 else 1.0
+            for c in range(4):
+                cc = yaw_coeff[iy, c] * (1.0 - wy) + yaw_coeff[iy + 1, c] * wy
+                fa[c] = half_rho * vr2 * cc * (1.0 if c == 1 else sign)
+            # Loads on the primary elements and F(t) (Eq. 10, B.1). The sums over E and the
+            # member matrices here and below skip their entries that are zero by construction
+            # (e_nz, member_nz): those terms add nothing (the same sums to the bit, but for
+            # the sign of an exact zero). Phi's zeros stay in: skipping them by index list
+            # measured slower in this scalar loop.
+            for k in range(npr):
+                sv[k] = kp[k, b] * irr[k] + control[b, k]
+                if use_rate:
+                    sv[k] += cr[k, b] * rate[k]
+            for i in range(n):
+                acc = bridge_force[b, i0, i] * (1.0 - wt) + bridge_force[b, i0 + 1, i] * wt
+                for k in range(npr):
+                    acc -= phi[k, i] * (sv[k] + static_load[k, b])
+                f[i] = acc
+            for m in range(nv):
+                acc = 0.0
+                for ix in range(et_nz[m, 0]):
+                    k = et_nz[m, 1 + ix]
+                    acc += sv[k] * e_map[k, m]
+                for c in range(4):
+                    acc += aero_map[m, c] * fa[c]
+                f[n + m] = acc
+            # Newmark step (CoupledSystem.step).
+            if use_conv:
+                for k in range(npr):
+                    ratio = cp[k, b] / (kp[k, b] + a1 * cp[k, b])
+                    for i in range(n):
+                        psi[k, i] = phi[k, i] + ratio * phr[k, i]
+            for i in range(n_dof):
+                y[i] = a1 * u[b, i] + a4 * v[b, i] + a5 * a[b, i]
+                z[i] = a0 * u[b, i] + a2 * v[b, i] + a3 * a[b, i]
+            for k in range(npr):
+                acc = 0.0
+                for ix in range(e_nz[k, 0]):
+                    m = e_nz[k, 1 + ix]
+                    acc += e_map[k, m] * y[n + m]
+                for i in range(n):
+                    acc -= phi[k, i] * y[i]
+                gy[k] = cp[k, b] * acc
+            for m in range(nv):
+                acc = f[n + m]
+                for ix in range(md_nz[m, 0]):
+                    mm = md_nz[m, 1 + ix]
+                    acc += mass_v[m, mm, b] * z[n + mm] + damp_v[m, mm, b] * y[n + mm]
+                for ix in range(et_nz[m, 0]):
+                    k = et_nz[m, 1 + ix]
+                    acc += gy[k] * e_map[k, m]
+                rhs_v[m] = acc
+            if n > 0:
+                for k in range(npr):
+                    acc = 0.0
+                    for ix in range(p_nz[k, 0]):
+                        m = p_nz[k, 1 + ix]
+                        acc += p[k, m, b] * rhs_v[m]
+                    tmp[k] = acc - gy[k]
+                for i in range(n):
+                    acc = f[i] + z[i] + damp_g[i, b] * y[i]
+                    for k in range(npr):
+                        acc += phi[k, i] * tmp[k]
+                    rhs_g[i] = acc
+                    yl[i] = acc / lam[i, b]
+            if n > 0 and n < npr:
+                # Fewer modes than primary elements: the n x n matrix diag(lam) + Phi^T W Phi
+                # that the Woodbury form inverts through npr x npr is cheaper to solve directly.
+                for k in range(npr):
+                    for j in range(n):
+                        acc = 0.0
+                        for kk in range(npr):
+                            acc += wm[k, kk, b] * psi[kk, j]
+                        wphi[k, j] = acc
+                for i in range(n):
+                    for j in range(n):
+                        acc = lam[i, b] if i == j else 0.0
+                        for k in range(npr):
+                            acc += phi[k, i] * wphi[k, j]
+                        s_mat[i, j] = acc
+                sol_g = _solve_small(s_mat, rhs_g)
+                for i in range(n):
+                    u_new[i] = sol_g[i]
+            elif n > 0:
+                for k in range(npr):
+                    for i in range(n):
+                        phi_l[k, i] = phi[k, i] / lam[i, b]
+                        if use_conv:  # else psi_l is phi_l
+                            psi_l[k, i] = psi[k, i] / lam[i, b]
+                for k in range(npr):
+                    for kk in range(npr):
+                        acc = 0.0
+                        for i in range(n):
+                            acc += psi_l[k, i] * phi[kk, i]
+                        q[k, kk] = acc
+                for k in range(npr):
+                    acc = 0.0
+                    for i in range(n):
+                        acc += psi[k, i] * yl[i]
+                    rhs_s[k] = acc
+                    for kk in range(npr):
+                        acc2 = 1.0 if k == kk else 0.0
+                        for r in range(npr):
+                            acc2 += q[k, r] * wm[r, kk, b]
+                        cap[k, kk] = acc2
+                sol = _solve_small(cap, rhs_s)
+                for k in range(npr):
+                    acc = 0.0
+                    for kk in range(npr):
+                        acc += wm[k, kk, b] * sol[kk]
+                    tmp[k] = acc
+                for i in range(n):
+                    acc = yl[i]
+                    for k in range(npr):
+                        acc -= phi_l[k, i] * tmp[k]
+                    u_new[i] = acc
+            if n > 0:  # Phi x of the new bridge coordinates, for the vehicle block
+                for k in range(npr):
+                    acc = 0.0
+                    for i in range(n):
+                        acc += psi[k, i] * u_new[i]
+                    phix[k] = acc
+            for m in range(nv):
+                acc = 0.0
+                for ix in range(inv_nz[m, 0]):
+                    mm = inv_nz[m, 1 + ix]
+                    acc += a_vv_inv[m, mm, b] * rhs_v[mm]
+                if n > 0:
+                    for ix in range(pt_nz[m, 0]):
+                        k = pt_nz[m, 1 + ix]
+                        acc += pt[m, k, b] * phix[k]
+                u_new[n + m] = acc
+            for i in range(n_dof):
+                a_new = a0 * (u_new[i] - u[b, i]) - a2 * v[b, i] - a3 * a[b, i]
+                v[b, i] += a6 * a[b, i] + a7 * a_new
+                a[b, i] = a_new
+                u[b, i] = u_new[i]
+            t[b] = tn
+            steps[b] += 1
+        for k in range(npr):
+            for i in range(n):
+                out_phi[b, k, i] = phi[k, i]
+            out_irr[b, k] = irr[k]
+            out_rate[b, k] = rate[k]
+        out_wind[b] = uw
+        for k in range(npr):
+            rel = 0.0
+            rel_v = 0.0
+            for m in range(nv):
+                rel += e_map[k, m] * u[b, n + m]
+                rel_v += e_map[k, m] * v[b, n + m]
+            for i in range(n):
+                rel -= phi[k, i] * u[b, i]
+                rel_v -= phi[k, i] * v[b, i] + phr[k, i] * u[b, i]
+            out_gap[b, k] = irr[k] - rel
+            out_gap_rate[b, k] = rate[k] - rel_v
+
+
+@njit(cache=True)
+def _solve_small(m: np.ndarray, x: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Solve m y = x for a small dense matrix by Gaussian elimination with partial pivoting,
+    in place: m is overwritten by its factor and x by the solution y (returned). In place, not
+    on copies: two allocations per substep were a tenth of a control step's cost."""
+    n = m.shape[0]
+    for k in range(n):
+        p = k
+        big = abs(m[k, k])
+        for i in range(k + 1, n):
+            if abs(m[i, k]) > big:
+                big = abs(m[i, k])
+                p = i
+        if p != k:
+            for j in range(n):
+                m[k, j], m[p, j] = m[p, j], m[k, j]
+            x[k], x[p] = x[p], x[k]
+        piv = m[k, k]
+        for i in range(k + 1, n):
+            f = m[i, k] / piv
+            if f != 0.0:
+                for j in range(k, n):
+                    m[i, j] -= f * m[k, j]
+                x[i] -= f * x[k]
+    for k in range(n - 1, -1, -1):
+        s = x[k]
+        for j in range(k + 1, n):
+            s -= m[k, j] * x[j]
+        x[k] = s / m[k, k]
+    return x

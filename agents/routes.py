@@ -1,6 +1,6 @@
 """A route schedule: one scheduled run's experts for the rigid guideway, another's for the bridge.
 
-    python -m agents.routes GROUND_RUN BRIDGE_RUN --out OUT
+    python -m agents.routes GROUND_RUN BRIDGE_RUN --out OUT [--bridge-experts light@0,moderate@3]
 
 A wind schedule's experts learn the ride of the route they were trained on. Experts trained on
 the rigid guideway (``MaglevGround-v1``) have never felt the deck move; experts trained on the
@@ -23,7 +23,7 @@ from __future__ import annotations
 import argparse
 import shutil
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -45,13 +45,46 @@ from .runfolder import (
 from .scheduled import SCHEDULED_KIND
 
 
-def combine(ground: str | Path, bridge: str | Path, out: str | Path) -> Path:
+def parse_picks(text: str, option: str) -> list[tuple[str, float | None]]:
+    """``NAME[@ANCHOR],...`` (an ``--ground-experts`` / ``--bridge-experts`` value): the experts
+    to take, in order, each with the anchor wind (m/s) it gets or None for its run's own."""
+    picks: list[tuple[str, float | None]] = []
+    for item in text.split(","):
+        name, _, anchor = item.strip().partition("@")
+        if not name.isidentifier():
+            raise RunFolderError(f"{option}: expert name {name!r} is not a name (NAME[@ANCHOR])")
+        try:
+            value = float(anchor) if anchor else None
+        except ValueError:
+            raise RunFolderError(
+                f"{option}: anchor {anchor!r} of {name} is not a wind speed in m/s"
+            ) from None
+        picks.append((name, value))
+    if len({n for n, _ in picks}) != len(picks):
+        raise RunFolderError(f"{option}: an expert is named twice in {text!r}")
+    return picks
+
+
+Picks = list[tuple[str, float | None]]
+
+
+def combine(
+    ground: str | Path,
+    bridge: str | Path,
+    out: str | Path,
+    picks: Mapping[str, Picks | None] | None = None,
+) -> Path:
     """Write the route schedule of ``ground``'s and ``bridge``'s experts to ``out``.
+
+    ``picks``: per route (``"ground"``, ``"bridge"``), the experts to take and their anchors
+    (:func:`parse_picks`); None or a missing route: every expert at its run's anchor.
 
     Raises:
         RunFolderError: a bad run folder, a schedule that is already a route schedule, runs
-            of different time constants, or an ``out`` that exists.
+            of different time constants, an expert a run does not have, anchors that do not
+            increase on a route, or an ``out`` that exists.
     """
+    picks = picks or {}
     out = Path(out)
     if out.exists():
         raise RunFolderError(f"--out {out} exists: a route schedule is written to a new folder")
@@ -69,22 +102,37 @@ def combine(ground: str | Path, bridge: str | Path, out: str | Path) -> Path:
     if len(taus) > 1:
         raise RunFolderError(f"the two runs differ in the schedule's tau_s ({sorted(taus)})")
     experts: list[dict[str, Any]] = []
+    chosen: dict[str, list[tuple[str, Path]]] = {}
     for route in ROUTES:
         spec, runs, _ = read[route]
-        for (name, _), anchor in zip(runs, spec.anchors_ms, strict=True):
+        own = {
+            name: (path, anchor) for (name, path), anchor in zip(runs, spec.anchors_ms, strict=True)
+        }
+        wanted = picks.get(route) or [(name, None) for name, _ in runs]
+        chosen[route] = []
+        for name, anchor in wanted:
+            if name not in own:
+                raise RunFolderError(
+                    f"--{route}-experts: {sources[route]} has no expert {name!r} "
+                    f"(it has {sorted(own)})"
+                )
+            chosen[route].append((name, own[name][0]))
             experts.append(
                 {
                     "name": f"{route}_{name}",
-                    "anchor_ms": float(anchor),
+                    "anchor_ms": float(own[name][1] if anchor is None else anchor),
                     "route": route,
                     "path": f"{EXPERTS_DIR}/{route}_{name}",
                 }
             )
-    schedule = ScheduleSpec(
-        tuple(e["anchor_ms"] for e in experts),
-        taus.pop(),
-        tuple(e["route"] for e in experts),
-    )
+    try:
+        schedule = ScheduleSpec(
+            tuple(e["anchor_ms"] for e in experts),
+            taus.pop(),
+            tuple(e["route"] for e in experts),
+        )
+    except ValueError as exc:
+        raise RunFolderError(str(exc)) from None
     record = {
         "format": SCHEDULE_FORMAT,
         "env_id": read["bridge"][2].get("env_id"),
@@ -92,13 +140,23 @@ def combine(ground: str | Path, bridge: str | Path, out: str | Path) -> Path:
         "schedule": {"tau_s": schedule.tau_s},
         "experts": experts,
         "routes_from": {route: str(sources[route]) for route in ROUTES},
-        "command_line": f"python -m agents.routes {ground} {bridge} --out {out}",
+        "command_line": " ".join(
+            [
+                f"python -m agents.routes {ground} {bridge} --out {out}",
+                *(
+                    f"--{route}-experts "
+                    + ",".join(n if a is None else f"{n}@{a:g}" for n, a in picks[route] or [])
+                    for route in ROUTES
+                    if picks.get(route)
+                ),
+            ]
+        ),
     }
     with hold(out, "agents.routes"):
         tmp = make_temp_folder(out, SCHEDULED_KIND, tool="agents.routes")
         try:
             for route in ROUTES:
-                for name, run in read[route][1]:
+                for name, run in chosen[route]:
                     shutil.copytree(run, tmp / EXPERTS_DIR / f"{route}_{name}", symlinks=True)
             atomic_write_text(tmp / SCHEDULE_FILE, yaml.safe_dump(record, sort_keys=False))
             read_schedule(tmp)  # reads back whole before it is renamed into place
@@ -118,9 +176,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("ground", help="scheduled run folder trained on MaglevGround-v1")
     parser.add_argument("bridge", help="scheduled run folder trained on MaglevBridge-v1")
     parser.add_argument("--out", required=True, help="the route schedule's new folder")
+    for route in ROUTES:
+        parser.add_argument(
+            f"--{route}-experts",
+            help=f"the {route} run's experts to take, NAME[@ANCHOR],... (anchor in m/s; "
+            "default: every expert at its run's anchor)",
+        )
     args = parser.parse_args(argv)
     try:
-        out = combine(args.ground, args.bridge, args.out)
+        picks = {
+            route: parse_picks(text, f"--{route}-experts")
+            for route in ROUTES
+            if (text := getattr(args, f"{route}_experts")) is not None
+        }
+        out = combine(args.ground, args.bridge, args.out, picks)
     except (RunFolderError, OSError, ValueError) as exc:
         print(f"agents.routes: {exc}", file=sys.stderr)
         return 2

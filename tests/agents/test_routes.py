@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from agents.controllers import ChannelSelect, channels_of
-from agents.routes import combine
+from agents.routes import combine, parse_picks
 from agents.routes import main as routes_main
 from agents.scheduled import SCHEDULE_FILE, read_schedule
 from maglev_env.control.schedule import ScheduleSpec, WindSchedule
@@ -152,6 +152,31 @@ def test_a_route_schedule_rides_each_route_as_the_run_trained_for_it(
         rows["route", "ground:150:8"]["cabin_vertical_awk"]
         != rows["bridge", "ground:150:8"]["cabin_vertical_awk"]
     )
+
+    # A choice of experts and anchors per route.
+    picked = combine(
+        runs["ground"],
+        runs["bridge"],
+        tmp_path / "picked",
+        {"bridge": parse_picks("calm@0,windy@3", "--bridge-experts")},
+    )
+    spec = read_schedule(picked)[0]
+    assert spec.anchors_ms == (2.0, 5.0, 0.0, 3.0)
+    for picks, match in (
+        ("windy@0", "on the bridge route must be at least two"),
+        ("calm,gusty", "has no expert 'gusty'"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            combine(
+                runs["ground"],
+                runs["bridge"],
+                tmp_path / "bad",
+                {"bridge": parse_picks(picks, "--bridge-experts")},
+            )
+    assert not (tmp_path / "bad").exists()
+    for text, match in (("calm@x", "not a wind speed"), ("calm,calm", "named twice")):
+        with pytest.raises(ValueError, match=match):
+            parse_picks(text, "--bridge-experts")
 
     # A second combine into the same folder, or of a route schedule, is one line.
     assert routes_main([str(runs["ground"]), str(runs["bridge"]), "--out", str(out)]) == 2

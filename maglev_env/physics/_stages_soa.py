@@ -225,7 +225,11 @@ SoaWork = namedtuple(
 )
 
 
-@njit(cache=True, error_model="numpy")
+# Inlined into the step on purpose, so that the working arrays are allocated where the lane
+# loops use them, as before the stages: returned from a call, they made the step 7 % slower at
+# 16 members and 2 % at 64 (likely LLVM's run-time overlap checks, which an allocation in
+# sight rules out).
+@njit(cache=True, error_model="numpy", inline="always")
 def soa_work(vw, W):  # pragma: no cover - compiled
     """The working arrays of a block of ``W`` lanes, and the index lists of the terms of
     Wm Psi and Phi^T (Wm Psi) that are not zero by construction: wm_psi_nz[k, j] the rows of

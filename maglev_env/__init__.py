@@ -4,19 +4,18 @@ The physics follows Kwon, Lee, Moon and Kim (2008), "Dynamic interaction analysi
 maglev vehicle and guideway suspension bridge subjected to gusty wind", Engineering Structures 30,
 3445-3456.
 
-Layout: ``maglev_env.physics`` is the simulator (numpy and scipy only); ``maglev_env.task`` and
+Layout: ``maglev_env.physics`` is the simulator (numpy and scipy only); ``maglev_env.config``
+(the task's configuration and observation channels), ``maglev_env.task`` and
 ``maglev_env.estimation`` the control task (observation, reward, termination, the on-board
 estimate) and ``maglev_env.control`` the classical controllers, the residual base and the
 shield, all free of gymnasium too; ``maglev_env.envs`` the Gymnasium environments (registered
 on import: ``MaglevBridge-v1``, ``MaglevGround-v1`` and their first versions, ``-v0``);
 ``maglev_env.studies`` the paper's reproduction and the speed bench; ``maglev_env.cli`` the
 command line. The compiled step runs on one thread unless :func:`set_num_threads` (or the
-``MAGLEV_ENV_THREADS`` environment variable) asks for more. The simulator's modules are also
-importable under their earlier names (``maglev_env.simulate``, ``maglev_env.params``, ...).
+``MAGLEV_ENV_THREADS`` environment variable) asks for more.
 """
 
-import sys as _sys
-
+from .config import TaskConfig
 from .control.shield import ShieldSpec
 from .envs import (
     ENV_IDS,
@@ -35,32 +34,8 @@ from .physics.params import (
     VehicleParams,
 )
 from .physics.simulate import CASES, Crossing, CrossingResult, Scenario, SimulationConfig, simulate
-from .task import TaskConfig
 
 __version__ = "0.1.0"
-
-# The simulator's modules under their earlier names (maglev_env.simulate, ...): the same module
-# objects, so code written against the flat layout keeps working.
-from .physics import (
-    aero,
-    bridge,
-    coupled,
-    engine,
-    iso2631,
-    metrics,
-    newmark,
-    params,
-    roughness,
-    vehicle,
-    wind,
-)
-from .physics import simulate as _simulate_module
-
-_EARLIER_NAMES = (aero, bridge, coupled, engine, iso2631, metrics, newmark, params, roughness,
-                  _simulate_module, vehicle, wind)  # fmt: skip
-for _module in _EARLIER_NAMES:
-    _sys.modules.setdefault(f"{__name__}.{_module.__name__.rsplit('.', 1)[1]}", _module)
-del _module
 
 register_envs()
 

@@ -327,7 +327,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     handlers = {"modes": _cmd_modes, "simulate": _cmd_simulate, "reproduce": _cmd_reproduce}
     if args.command == "bench":
-        from .studies import bench
+        from .studies import bench  # on use, as in _build_parser
 
         return bench.run(args)
     try:

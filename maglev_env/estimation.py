@@ -19,7 +19,7 @@ cutoff: w_c = cutoff x speed; eps = 2 pi 0.05 rad/s keeps rho stationary), and t
 f_w' = -w_w f_w + noise (w_w = 2 pi 0.2 rad/s, the median frequency of the gust forces at the
 vehicle). It is discretised at the control step and run as the "current estimator" of Franklin,
 Powell and Workman (Digital Control of Dynamic Systems, 3rd ed., ch. 9) on the "sensors"
-channels of :func:`maglev_env.task.observation_groups`.
+channels of :func:`maglev_env.config.observation_groups`.
 
 Deck deflection (option ``TaskConfig.estimator_deck``). On the flexible bridge the deck sags
 under the moving vehicle: 185 mm peak to peak, 66 mm r.m.s. under the vertical magnets at
@@ -69,13 +69,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.linalg
-from scipy.signal import cont2discrete
 
 from .arrays import FloatArray, IndexArray
+from .config import ESTIMATE_GROUPS, TaskConfig, force_limit_n, observation_groups
 from .physics.aero import VehicleAerodynamics
 from .physics.roughness import FRAGuidewayPSD
 from .physics.vehicle import BOGIE0, HEAVE, PITCH, ROLL, SWAY, YAW, utm01_model
-from .task import TaskConfig, force_limit_n, observation_groups
 
 N_DOF = 11
 RAIL_CORNER_HZ = 0.05  # eps / 2 pi: the rail position model's leak
@@ -303,6 +302,10 @@ def design_kalman(
     dt = config.control_dt
     model = physical_model(config)
     n_c, n_u = model.n, config.n_actions
+    # Imported on use: scipy.signal takes half a second to import, and importing the task
+    # (which imports this module) must not pay for it.
+    from scipy.signal import cont2discrete
+
     ad, bd, *_ = cont2discrete(
         (model.a, model.b, np.zeros((1, n_c)), np.zeros((1, n_u))), dt, method="zoh"
     )
@@ -384,17 +387,6 @@ def design_kalman(
     gain = p @ c.T @ np.linalg.inv(c @ p @ c.T + r_m)
     eig = np.linalg.eigvals((np.eye(n) - gain @ c) @ a)
     return KalmanFilter(a, b, c, d, gain, eig, model)
-
-
-# -- the estimate as observation channels -------------------------------------------------------
-
-ESTIMATE_GROUPS: tuple[tuple[str, str, float, float], ...] = (
-    # (name, state block, scale, measuring range): physical value = observation * scale
-    ("est_q", "q", 0.01, 0.2),  # the 11 vehicle displacements (m, rad), as "full"
-    ("est_v", "v", 0.1, 2.0),  # their rates (m/s, rad/s), as "full"
-    ("est_rail_rate", "sigma", 0.05, 0.5),  # rail rate under each controlled magnet (m/s)
-    ("est_wind", "f_w", 1e4, 2e5),  # side force, lift (N), roll, yaw moment (N m) on the cabin
-)
 
 
 class StateEstimator:

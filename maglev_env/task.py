@@ -43,359 +43,50 @@ acceleration, so an agent learnt to hold the gap instead of quieting the cabin.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
-from typing import Any
+from dataclasses import replace
 
 import numpy as np
 
 from .arrays import BoolArray, FloatArray, IndexArray
+
+# The configuration and the observation's channel groups: defined in .config, so that the
+# estimator and the controllers read them without importing the task; read here too.
+from .config import (  # noqa: F401 - re-exported
+    BOGIE_ACC,
+    BRIDGE_DISP,
+    BRIDGE_VEL,
+    CABIN_ACC,
+    CONTROL_MODES,
+    DECK_DISP,
+    DECK_RATE,
+    ESTIMATE_GROUPS,
+    GAP_RATE,
+    GAP_SCALE_M,
+    GYRO,
+    LATERAL_GAP,
+    OBSERVATION_MODES,
+    V0_REWARD,
+    VEHICLE_DISP,
+    VEHICLE_VEL,
+    WEIGHTING_STATE,
+    Range,
+    TaskConfig,
+    estimate_groups,
+    force_limit_n,
+    observation_groups,
+)
 from .deck import DeckObserver
+from .estimation import StateEstimator
+from .physics import _kernel
 from .physics.bridge import ModalBridge
 from .physics.engine import CrossingEngine, validate_member
 from .physics.metrics import OnlineWeighting
 from .physics.params import check_speed_kmh, is_number
 from .physics.roughness import check_profile_size
-from .physics.simulate import SimulationConfig, check_steps
+from .physics.simulate import check_steps
 from .physics.vehicle import BOGIE0, HEAVE, PITCH, ROLL, SWAY, YAW
 from .physics.wind import CALM_WIND_M_S, check_field_size
 from .rewards import REWARD_NAMES, REWARD_WEIGHTS
-
-Range = float | tuple[float, float]
-
-CONTROL_MODES = ("heave", "heave+guidance")
-# Reward weights of the first environment version (registered as MaglevBridge-v0 and
-# MaglevGround-v0); the TaskConfig defaults are those of the current version.
-V0_REWARD = {"w_gap": 0.5, "w_effort": 0.05}
-OBSERVATION_MODES = ("sensors", "full", "estimate")
-
-# Observation channels: (scale that brings the channel to order one, measuring range in the
-# same physical unit). Sensors saturate at their range, as real ones do; the gap range is the
-# gap sensor's 0 .. 2 x nominal gap (contact at the lower end).
-GAP_SCALE_M = 0.005
-GAP_RATE = (0.05, 0.5)  # m/s
-DECK_DISP = (0.1, 1.0)  # m: the observer's deck deflection (some 0.25 m peak to peak)
-DECK_RATE = (0.05, 1.0)  # m/s
-LATERAL_GAP = (0.005, 0.02)  # m
-BOGIE_ACC = (5.0, 50.0)  # m/s^2
-CABIN_ACC = (1.0, 10.0)  # m/s^2
-GYRO = (0.05, 1.0)  # rad/s
-VEHICLE_DISP = (0.01, 0.2)  # m or rad
-VEHICLE_VEL = (0.1, 2.0)  # m/s or rad/s
-BRIDGE_DISP = (0.1, 3.0)  # m at the largest shape amplitude
-BRIDGE_VEL = (0.1, 3.0)  # m/s
-
-
-def _as_range(name: str, value: Range, low: float, high: float, unit: str) -> tuple[float, float]:
-    from .physics.params import is_number
-
-    # Numbers (numpy scalars included) and (low, high) pairs of numbers only: a string would
-    # be iterated ("12" as the range (1, 2)) and True read as 1.
-    if is_number(value):
-        pair = (float(value), float(value))  # type: ignore[arg-type]
-    elif (
-        isinstance(value, (tuple, list, np.ndarray))
-        and np.ndim(value) == 1
-        and len(value) == 2
-        and all(is_number(v) for v in value)
-    ):
-        pair = (float(value[0]), float(value[1]))
-    else:
-        raise ValueError(
-            f"{name} must be a number or a (low, high) pair of numbers within "
-            f"[{low:g}, {high:g}] {unit}, got {value!r}"
-        )
-    lo, hi = pair
-    if not (math.isfinite(lo) and math.isfinite(hi) and low <= lo <= hi <= high):
-        raise ValueError(
-            f"{name} must be a number or a (low, high) range within [{low:g}, {high:g}] {unit} "
-            f"with low <= high, got {value!r}"
-        )
-    return pair
-
-
-@dataclass(frozen=True)
-class TaskConfig:
-    """Everything the control task adds to the simulator.
-
-    Attributes:
-        on_bridge: the flexible bridge (True, MaglevBridge-v1) or rigid ground (MaglevGround-v1).
-        speed_kmh: vehicle speed, a number or a (low, high) range sampled uniformly at reset.
-        wind_speed: mean wind speed (m/s), number or range, within [0, 30].
-        load: payload fraction (0 empty .. 1 fully loaded), number or range.
-        control: "heave" (six levitation forces) or "heave+guidance" (plus six guidance forces).
-        force_limit_fraction: force per bogie at |action| = 1, as a fraction of the static bogie
-            load (35.0 kN for the Table 2 vehicle). Default 0.3 (10.5 kN): docs/physics.md
-            estimates that 20-40 % is where active control pays off.
-        observation: "sensors" (what an EMS vehicle measures), "full" (whole state) or
-            "estimate" (the sensors, then the state estimate of a steady-state Kalman filter
-            run on them, :mod:`maglev_env.estimation`, and the states of the reward's ISO 2631
-            weighting filters: what the vehicle can compute on board; history must be 1).
-        estimator_speed_kmh, estimator_wind_speed: the speed (km/h) and mean wind speed (m/s)
-            the "estimate" filter is designed for (its roughness-rate and wind-force models),
-            fixed whatever the crossing so that every episode sees the same filter.
-        estimator_deck: give the on-board Kalman filter (the "estimate" observation and the
-            LQG controller, which designs its filter from this config) a state for the
-            bridge deck's deflection under the vehicle, a common rail motion of the vertical
-            magnets (:mod:`maglev_env.estimation`, module docstring). Default False: the
-            filter's rail model is the roughness alone, which on the bridge takes the
-            vehicle's descent with the sagging deck for suspension motion. Meant for the
-            bridge; on the rigid guideway it is allowed but pointless (a state nothing
-            excites, which costs LQG 10 % of Wk there).
-        deck_observer: append to the "estimate" observation the on-board observer of the
-            deck's motion (:mod:`maglev_env.deck`: the bridge's modal equations driven by the
-            vehicle's own magnet forces, from the measured gaps, gap rates and applied
-            action): ``est_deck``, the deck's vertical displacement under each vertical
-            magnet (m, scale 0.1 m), and ``est_deck_rate``, its rate (m/s, scale 0.05 m/s);
-            zero on the rigid guideway. Default False. Needs observation "estimate".
-        sensor_noise_std: standard deviation of Gaussian noise on the scaled sensor channels.
-        history: number of past observations stacked (1 = the current one only).
-        physics_dt: Newmark step (s); must divide control_dt.
-        control_dt: agent step (s), default 0.01 (100 Hz).
-        gap_limit_m: half-width of the safe band of the gap deviation (m), at most the nominal
-            gap. The default, the 10 mm nominal gap itself, ends the episode at magnet contact
-            (gap 0) or when the gap has doubled, where the magnet force at nominal current is
-            (1/2)^2 = 25 % of the weight it carries (loss of levitation). The passive vehicle
-            reaches it in about half of the crossings at 20 m/s on the bridge.
-        lateral_gap_limit_m: the same for the lateral deviation of the magnets from the rail
-            (m), checked with guidance control; 20 mm, the lateral sensor range (the mean side
-            force of a 20 m/s crosswind alone deflects the guidance springs by 10-13 mm).
-        w_comfort, w_gap, w_effort: reward weights (module docstring: comfort ranks the
-            controllers, the gap and effort terms are small); comfort_ref_m_s2 the
-            acceleration scale.
-        w_comfort_lateral: factor on the lateral (Wd) part of the comfort term, 1 (the ISO
-            2631-1 vibration total value) by default. A training option: with heave-only
-            control the lateral acceleration is nearly beyond the agent's reach, and in wind
-            it is a large share of the comfort cost that only adds noise to the return.
-        termination_cost: reward per remaining control step charged at a gap termination.
-        terminate_on_band_exit: end the episode when a gap leaves its band (True, training).
-            False lets every crossing run to its end, so that controllers are compared over
-            the same stretch of track: a step outside the band is then recorded
-            (``band_exit``) and costs termination_cost. The linearised EMS model has no magnet
-            contact, so the motion past the band edge is that of the linear model.
-        simulation: the simulator configuration (its dt_s is replaced by physics_dt).
-    """
-
-    on_bridge: bool = True
-    speed_kmh: Range = 100.0
-    wind_speed: Range = 20.0
-    load: Range = 0.0
-    control: str = "heave"
-    force_limit_fraction: float = 0.3
-    observation: str = "sensors"
-    sensor_noise_std: float = 0.0
-    history: int = 1
-    physics_dt: float = 0.002
-    control_dt: float = 0.01
-    gap_limit_m: float = 0.010
-    lateral_gap_limit_m: float = 0.020
-    w_comfort: float = 1.0
-    w_comfort_lateral: float = 1.0
-    w_gap: float = 0.01
-    w_effort: float = 0.001
-    comfort_ref_m_s2: float = 0.315
-    termination_cost: float = 5.0
-    terminate_on_band_exit: bool = True
-    estimator_speed_kmh: float = 100.0
-    estimator_wind_speed: float = 20.0
-    estimator_deck: bool = False
-    deck_observer: bool = False
-    simulation: SimulationConfig = field(default_factory=SimulationConfig)
-
-    def __post_init__(self) -> None:
-        from .physics.params import MAX_SPEED_KMH, MIN_SPEED_KMH, is_number
-
-        for flag in ("on_bridge", "terminate_on_band_exit", "estimator_deck", "deck_observer"):
-            if not isinstance(getattr(self, flag), bool):
-                raise ValueError(f"{flag} must be True or False, got {getattr(self, flag)!r}")
-        if not isinstance(self.simulation, SimulationConfig):
-            raise ValueError(
-                f"simulation must be a SimulationConfig, got {type(self.simulation).__name__}"
-            )
-        object.__setattr__(
-            self,
-            "speed_kmh",
-            _as_range("speed_kmh", self.speed_kmh, MIN_SPEED_KMH, MAX_SPEED_KMH, "km/h"),
-        )
-        wmax = self.simulation.wind.max_mean_speed_m_s
-        object.__setattr__(
-            self, "wind_speed", _as_range("wind_speed", self.wind_speed, 0.0, wmax, "m/s")
-        )
-        object.__setattr__(self, "load", _as_range("load", self.load, 0.0, 1.0, "(fraction)"))
-        if self.control not in CONTROL_MODES:
-            raise ValueError(f"control must be one of {CONTROL_MODES}, got {self.control!r}")
-        if self.observation not in OBSERVATION_MODES:
-            raise ValueError(
-                f"observation must be one of {OBSERVATION_MODES}, got {self.observation!r}"
-            )
-        checks = (
-            ("force_limit_fraction", self.force_limit_fraction, 0.0, 1.0, True),
-            ("sensor_noise_std", self.sensor_noise_std, 0.0, 10.0, False),
-            ("gap_limit_m", self.gap_limit_m, 0.0, self.simulation.vehicle.nominal_gap_m, True),
-            ("lateral_gap_limit_m", self.lateral_gap_limit_m, 0.0, 0.02, True),
-            ("w_comfort", self.w_comfort, 0.0, 1e6, False),
-            ("w_comfort_lateral", self.w_comfort_lateral, 0.0, 1.0, False),
-            ("w_gap", self.w_gap, 0.0, 1e6, False),
-            ("w_effort", self.w_effort, 0.0, 1e6, False),
-            ("comfort_ref_m_s2", self.comfort_ref_m_s2, 0.0, 100.0, True),
-            ("termination_cost", self.termination_cost, 0.0, 1e6, False),
-        )
-        for name, value, lo, hi, open_low in checks:
-            ok = (
-                is_number(value)
-                and math.isfinite(value)
-                and value <= hi
-                and (value > lo if open_low else value >= lo)
-            )
-            if not ok:
-                bracket = "(" if open_low else "["
-                raise ValueError(
-                    f"{name} must be a number in {bracket}{lo:g}, {hi:g}], got {value!r}"
-                )
-            object.__setattr__(self, name, float(value))
-        history = self.history
-        if not (
-            isinstance(history, (int, np.integer))
-            and not isinstance(history, bool)
-            and 1 <= history <= 64
-        ):
-            raise ValueError(f"history must be an integer in [1, 64], got {history!r}")
-        object.__setattr__(self, "history", int(history))
-        if self.deck_observer and self.observation != "estimate":
-            raise ValueError(
-                f"deck_observer needs observation='estimate' (its channels follow the "
-                f"estimate's), got observation={self.observation!r}"
-            )
-        if self.observation == "estimate" and self.history != 1:
-            raise ValueError(
-                f"history must be 1 with observation='estimate' (the filter state carries the "
-                f"past), got {self.history!r}"
-            )
-        for name, value, lo, hi in (
-            ("estimator_speed_kmh", self.estimator_speed_kmh, MIN_SPEED_KMH, MAX_SPEED_KMH),
-            ("estimator_wind_speed", self.estimator_wind_speed, 0.0, wmax),
-        ):
-            if not (is_number(value) and math.isfinite(value) and lo <= value <= hi):
-                raise ValueError(f"{name} must be a number in [{lo:g}, {hi:g}], got {value!r}")
-            object.__setattr__(self, name, float(value))
-        for name in ("physics_dt", "control_dt"):
-            value = getattr(self, name)
-            if not (is_number(value) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a finite number > 0 s, got {value!r}")
-            object.__setattr__(self, name, float(value))
-        ratio = self.control_dt / self.physics_dt
-        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
-            raise ValueError(
-                f"control_dt ({self.control_dt:g} s) must be a whole multiple of physics_dt "
-                f"({self.physics_dt:g} s)"
-            )
-        if 1.0 / self.control_dt < 50.0:
-            raise ValueError(
-                f"control_dt must be <= 0.02 s (control at >= 50 Hz, where the "
-                f"ISO 2631 weighting filters are valid), got {self.control_dt!r}"
-            )
-
-    @property
-    def substeps(self) -> int:
-        return round(self.control_dt / self.physics_dt)
-
-    @property
-    def n_actions(self) -> int:
-        return 6 if self.control == "heave" else 12
-
-
-def force_limit_n(config: TaskConfig) -> float:
-    """Force at |action| = 1 (N): force_limit_fraction x mean static bogie load of the empty
-    vehicle (Table 2 masses; the payload does not raise the limit)."""
-    from .physics.vehicle import utm01_model
-
-    load = utm01_model(config.simulation.vehicle.with_load(0.0)).static_load_n
-    return config.force_limit_fraction * float(np.mean(load))
-
-
-def observation_groups(
-    config: TaskConfig, n_bridge: int, nominal_gap_m: float
-) -> list[tuple[str, int, float, float, float, bool]]:
-    """The channel groups of one observation frame, in order.
-
-    Each is (name, size, scale, low, high, measured): the observation is the physical value
-    divided by ``scale``, clipped to the measuring range [low, high] (physical units); measured
-    channels get the sensor noise. ``n_bridge``: the bridge modes in the "full" observation
-    (0 on the ground). Names: sensors ``gap``, ``gap_rate`` (with guidance also ``lat_gap``,
-    ``lat_gap_rate``), ``bogie_acc``, ``cabin_acc`` (heave, sway), ``gyro`` (roll, pitch, yaw
-    rates); full ``q``, ``v`` (the 11 vehicle DOFs), ``bridge_q``, ``bridge_v`` (modal, scaled
-    to the largest shape amplitude), ``gap`` (and ``lat_gap``); then always ``speed`` (km/h),
-    ``on_bridge``, ``progress`` and ``prev_action``.
-    """
-    guidance = config.control == "heave+guidance"
-    groups: list[tuple[str, int, float, float, float, bool]] = []
-
-    def add(name: str, size: int, scale_range: tuple[float, float]) -> None:
-        scale, limit = scale_range
-        groups.append((name, size, scale, -limit, limit, True))
-
-    gap = ("gap", 6, GAP_SCALE_M, -nominal_gap_m, nominal_gap_m, True)
-    if config.observation in ("sensors", "estimate"):
-        groups.append(gap)
-        add("gap_rate", 6, GAP_RATE)
-        if guidance:
-            add("lat_gap", 6, LATERAL_GAP)
-            add("lat_gap_rate", 6, GAP_RATE)
-        add("bogie_acc", 6, BOGIE_ACC)
-        add("cabin_acc", 2, CABIN_ACC)
-        add("gyro", 3, GYRO)
-    else:
-        add("q", 11, VEHICLE_DISP)
-        add("v", 11, VEHICLE_VEL)
-        if n_bridge:
-            add("bridge_q", n_bridge, BRIDGE_DISP)
-            add("bridge_v", n_bridge, BRIDGE_VEL)
-        groups.append(gap)
-        if guidance:
-            add("lat_gap", 6, LATERAL_GAP)
-    groups.append(("speed", 1, 200.0, 0.0, 200.0, False))  # km/h
-    groups.append(("on_bridge", 1, 1.0, 0.0, 1.0, False))
-    groups.append(("progress", 1, 1.0, 0.0, 1.0, False))
-    groups.append(("prev_action", config.n_actions, 1.0, -1.0, 1.0, False))
-    if config.observation == "estimate":
-        groups.extend(estimate_groups(config))
-    return groups
-
-
-WEIGHTING_STATE = (0.1, 10.0)  # m/s^2: the DF2T states are of the order of the acceleration
-
-
-def estimate_groups(config: TaskConfig) -> list[tuple[str, int, float, float, float, bool]]:
-    """The channel groups that ``observation="estimate"`` appends to the sensor frame:
-    the Kalman filter's vehicle displacements ``est_q``, velocities ``est_v``, rail rates
-    ``est_rail_rate`` and cabin wind loads ``est_wind`` (:mod:`maglev_env.estimation`), then the
-    DF2T states of the reward's Wk and Wd weighting filters, ``wk_state`` and ``wd_state``
-    (fed with the measured cabin accelerations)."""
-    from .estimation import ESTIMATE_GROUPS
-    from .physics.metrics import weighting_sos
-
-    sizes = {"q": 11, "v": 11, "sigma": config.n_actions, "f_w": 4}
-    out = [(name, sizes[b], sc, -lim, lim, False) for name, b, sc, lim in ESTIMATE_GROUPS]
-    scale, limit = WEIGHTING_STATE
-    for name, kind in (("wk_state", "Wk"), ("wd_state", "Wd")):
-        size = 2 * weighting_sos(kind, 1.0 / config.control_dt).shape[0]
-        out.append((name, size, scale, -limit, limit, False))
-    if config.deck_observer:
-        out.append(("est_deck", 6, DECK_DISP[0], -DECK_DISP[1], DECK_DISP[1], False))
-        out.append(("est_deck_rate", 6, DECK_RATE[0], -DECK_RATE[1], DECK_RATE[1], False))
-    return out
-
-
-_KERNEL: list[Any] = []  # maglev_env.physics._kernel once imported (numba loads on first use)
-
-
-def _compiled_kernel() -> Any:
-    """The compiled kernels' module: an import statement in each step of some 20 us would
-    cost some 4 %."""
-    if not _KERNEL:
-        from .physics import _kernel
-
-        _KERNEL.append(_kernel)
-    return _KERNEL[0]
 
 
 class SuspensionTask:
@@ -550,8 +241,6 @@ class SuspensionTask:
         self.estimator = None
         self.deck: DeckObserver | None = None
         if n_extra:
-            from .estimation import StateEstimator
-
             frame = {k: v for k, v in layout.items() if v[1] <= self.obs_size}
             self.estimator = StateEstimator(self.config, self.batch, frame)
             self._wk_scale = 1.0 / WEIGHTING_STATE[0]
@@ -775,8 +464,6 @@ class SuspensionTask:
     def _packed_constants(self):
         """The TASK arguments of :func:`maglev_env.physics._kernel.task_step_packed`: the engine's
         constants and the task's, by name, with the task's state read at each call."""
-        from .physics import _kernel
-
         engine, cfg = self.engine, self.config
         values = {
             **engine.kernel_constants(),
@@ -809,17 +496,16 @@ class SuspensionTask:
             packed = self._packed_constants()
             self._kernel_static = (packed, np.empty(packed.scratch_size), packed.outputs())
         packed, scratch, kept = self._kernel_static
-        kernel = _compiled_kernel()
         out = kept if self.reuse_outputs else packed.outputs()
         if action.dtype != np.float64 or not action.flags.c_contiguous:
             action = np.ascontiguousarray(action, dtype=np.float64)
-        chunks = kernel.chunks_for(self.batch)  # each call: the thread count may change
+        chunks = _kernel.chunks_for(self.batch)  # each call: the thread count may change
         if chunks > 1:
-            kernel.task_step_threads(
+            _kernel.task_step_threads(
                 self.n_sub, chunks, action, *packed.arguments(self, scratch), *out.values()
             )
         else:  # a call graph without parallel code: numba's threads are never started
-            kernel.task_step_packed(
+            _kernel.task_step_packed(
                 self.n_sub, action, *packed.arguments(self, scratch), *out.values()
             )
         self.prev_action = out["action_out"]
@@ -831,8 +517,6 @@ class SuspensionTask:
         """Wk-weighted vertical and Wd-weighted lateral cabin acceleration (online filters)."""
         if not self.engine.use_kernel:
             return self.wk.step(mean_acc[:, HEAVE]), self.wd.step(mean_acc[:, SWAY])
-        from .physics import _kernel
-
         a_wz = np.empty(self.batch)
         a_wy = np.empty(self.batch)
         _kernel.sos_step(self.wk.sos, self.wk.state, np.ascontiguousarray(mean_acc[:, HEAVE]), a_wz)

@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from ..config import TaskConfig
 from ..estimation import design_kalman
-from ..task import TaskConfig
 from .lqr import LQGController
 from .residual import _frame_size
 from .skyhook import ObservationLayout, as_batch

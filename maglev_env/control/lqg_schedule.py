@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from ..arrays import FloatArray
-from ..task import TaskConfig
+from ..config import TaskConfig
 from .lqr import DEFAULT_BAND, DEFAULT_RIDE, DEFAULT_SCALES, LQGController
 from .residual import _frame_size
 from .schedule import ScheduleSpec, WindSchedule

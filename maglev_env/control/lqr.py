@@ -61,6 +61,7 @@ import scipy.linalg
 from scipy.signal import cont2discrete
 
 from ..arrays import ComplexArray, FloatArray
+from ..config import TaskConfig
 from ..estimation import (
     N_DOF,
     NOISE_FLOOR,
@@ -74,7 +75,6 @@ from ..estimation import (
 )
 from ..physics.metrics import weighting_sos
 from ..physics.vehicle import HEAVE, SWAY
-from ..task import TaskConfig
 from .skyhook import (
     GapEnvelope,
     MemberStates,

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..task import TaskConfig
+from ..config import TaskConfig
 from .residual import Controller, check_residual, combine, make_base
 from .shield import Shield, ShieldSpec
 

@@ -25,7 +25,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from ..task import TaskConfig, observation_groups
+from ..config import TaskConfig, observation_groups
+from .skyhook import SkyhookController
 
 BASES = ("skyhook", "lqg")
 """Names of the base controllers (the ``base`` argument of the environments)."""
@@ -54,11 +55,9 @@ def make_base(name: str, config: TaskConfig) -> Controller:
     frame_config = replace(config, history=1)
     base: Controller
     if name == "skyhook":
-        from .skyhook import SkyhookController
-
         base = SkyhookController(frame_config)
     elif name == "lqg":
-        from .lqr import LQGController
+        from .lqr import LQGController  # on use: its design imports scipy.signal (slow)
 
         base = LQGController(frame_config)
     else:

@@ -39,8 +39,8 @@ from typing import Any
 import numpy as np
 
 from ..arrays import FloatArray
+from ..config import TaskConfig
 from ..physics.aero import VehicleAerodynamics
-from ..task import TaskConfig
 from .residual import Controller
 from .skyhook import ObservationLayout, as_batch
 

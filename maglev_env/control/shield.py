@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..arrays import FloatArray
-from ..task import TaskConfig
+from ..config import TaskConfig
 from .residual import Controller, make_base
 from .skyhook import GapEnvelope, ObservationLayout
 

@@ -48,8 +48,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..arrays import FloatArray
+from ..config import TaskConfig, force_limit_n, observation_groups
 from ..physics.bridge import paper_bridge
-from ..task import TaskConfig, force_limit_n, observation_groups
 
 N_BOGIES = 6
 
@@ -58,7 +58,7 @@ N_BOGIES = 6
 class ObservationLayout:
     """Where each channel group sits in one observation frame, and its scale (physical/obs).
 
-    Built from :func:`maglev_env.task.observation_groups` (the table in the MaglevBridgeEnv
+    Built from :func:`maglev_env.config.observation_groups` (the table in the MaglevBridgeEnv
     docstring) for ``history=1``. ``slices`` maps a group name to (start, stop, scale); groups
     absent in a configuration are missing from it.
     """

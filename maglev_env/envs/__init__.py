@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import gymnasium
 
-from ..task import V0_REWARD
+from ..config import V0_REWARD
 from .maglev_bridge import MaglevBridgeEnv, MaglevBridgeVectorEnv, MaglevGroundEnv
 
 MAX_EPISODE_STEPS = 10_000

@@ -12,10 +12,13 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..arrays import FloatArray
+from ..config import TaskConfig
 from ..control.pipeline import ActionPipeline
 from ..control.residual import Controller
 from ..physics.bridge import ModalBridge
-from ..task import REWARD_NAMES, SuspensionTask, TaskConfig
+from ..rewards import REWARD_NAMES
+from ..task import SuspensionTask
+from .render import SideViewRenderer
 
 REWARD_TERMS = REWARD_NAMES  # the reward terms reported in info (their sum is the reward)
 
@@ -328,7 +331,7 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     @property
     def observation_layout(self) -> dict[str, tuple[int, int, float]]:
         """Channel groups of one observation frame: name -> (start, stop, scale), physical
-        value = observation * scale (see :func:`maglev_env.task.observation_groups`); with
+        value = observation * scale (see :func:`maglev_env.config.observation_groups`); with
         ``history=k`` frame i (oldest first) starts at i * frame size."""
         return dict(self.task.observation_layout)
 
@@ -337,8 +340,6 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
             return None
         if self._renderer is None:
-            from .render import SideViewRenderer
-
             self._renderer = SideViewRenderer()
             self._renderer.record(self.task)
         return self._renderer.frame(self.task)

@@ -41,7 +41,7 @@ class SideViewRenderer:
     """Guideway deflection (exaggerated, with its scale), the vehicle and recent cabin heave."""
 
     def __init__(self, width_px: int = 800, height_px: int = 450) -> None:
-        try:
+        try:  # matplotlib is an optional extra (plots), imported where a frame is drawn
             from matplotlib.backends.backend_agg import FigureCanvasAgg
             from matplotlib.figure import Figure
             from matplotlib.patches import Rectangle

@@ -14,12 +14,15 @@ tables, the roughness profile (Eq. 11) and the mode shapes, for the whole batch 
 
 from __future__ import annotations
 
+import importlib.util
 import math
-from typing import TYPE_CHECKING
+import os
 
 import numpy as np
 
 from ..arrays import FloatArray, IndexArray
+from . import _kernel
+from ._layout import Packed
 from .aero import VehicleAerodynamics, aerodynamic_damping_ratios, bridge_modal_wind_forces
 from .bridge import ModalBridge, paper_bridge
 from .coupled import CoupledState, CoupledSystem, nonzero_lists
@@ -28,19 +31,12 @@ from .roughness import RoughnessProfile, generate_profile_arrays
 from .vehicle import VehicleModel, utm01_model, utm01_modes
 from .wind import WindField, WindSpectrum, node_positions, spectrum_at_nodes
 
-if TYPE_CHECKING:
-    from ._layout import Packed
-
-
 # Mean wind speeds whose bridge wind maps an engine keeps (a few hundred kB each at most).
 _WIND_MAPS_KEPT = 8
 
 
 def kernel_available() -> bool:
     """Whether the compiled kernel can be used (numba installed and not disabled)."""
-    import importlib.util
-    import os
-
     return importlib.util.find_spec("numba") is not None and not os.environ.get(
         "MAGLEV_ENV_NO_NUMBA"
     )
@@ -528,8 +524,6 @@ class CrossingEngine:
                 inp = self.step(control)
             inp["gap"], inp["gap_rate"] = self.gap_signals(inp)
             return inp
-        from . import _kernel
-
         if not _kernel.AVAILABLE:
             raise RuntimeError("the compiled kernel needs numba: pip install 'maglev_env[fast]'")
         packed = self._kernel_packed()
@@ -590,8 +584,6 @@ class CrossingEngine:
     def _kernel_packed(self) -> Packed:
         """The PHYSICS arguments of this engine's compiled steps (packed on first use: the
         constants are fixed at construction)."""
-        from . import _kernel
-
         if self._packed is None:
             self._packed = _kernel.PHYSICS.pack(self, self.kernel_constants())
         return self._packed
@@ -602,8 +594,6 @@ class CrossingEngine:
         Returns ``u``, ``v``, ``a`` (n_steps, n_dof), ``gap``, ``irregularity`` (n_steps, 2nc)
         and ``wind_u`` (n_steps,) after steps 1 .. n_steps.
         """
-        from . import _kernel
-
         if self.batch != 1:
             raise ValueError("run_recorded needs a one-member engine")
         packed = _kernel.RECORDED.pack(self, self.kernel_constants(), {"n_rec": n_steps})

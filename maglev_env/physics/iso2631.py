@@ -326,7 +326,7 @@ def weighted_signal(acc: ArrayLike, fs: float, kind: WeightingKind, axis: int = 
     """
     sos = weighting_sos(kind, fs)
     x = _signal("acc", acc, axis)
-    from scipy import signal
+    from scipy import signal  # on use, as above
 
     return signal.sosfilt(sos, x, axis=axis)
 

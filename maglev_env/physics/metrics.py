@@ -140,7 +140,7 @@ def one_sided_psd(
         raise ValueError(f"noverlap must be an integer in [0, nperseg - 1], got {noverlap!r}")
     if detrend not in ("constant", "linear", False):
         raise ValueError(f"detrend must be 'constant', 'linear' or False, got {detrend!r}")
-    from scipy import signal
+    from scipy import signal  # imported on use: scipy.signal is slow to import
 
     f, pxx = signal.welch(
         xs,

@@ -41,6 +41,7 @@ def _require_matplotlib() -> None:
 def _figure(nrows: int, ncols: int, size: tuple[float, float], **kwargs: Any) -> tuple[Any, Any]:
     """A figure on the Agg canvas, without pyplot's global state."""
     _require_matplotlib()
+    # matplotlib (the optional plots extra) is imported where a figure is drawn.
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -63,7 +64,7 @@ def _scenario_line(data: StudyData) -> str:
 
 def _log_axis(ax: Any) -> None:
     """Log y axis labelled 1-2-5 in plain numbers (the default 10^k labels read poorly here)."""
-    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # the plots extra
 
     ax.set_yscale("log")
     ax.yaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))

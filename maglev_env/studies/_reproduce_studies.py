@@ -304,7 +304,7 @@ class _Progress:
         self.total, self.done, self.enabled = total, 0, enabled
         self._bar: Any = None
         if enabled:
-            try:
+            try:  # tqdm: optional, a bar where it is installed
                 from tqdm import tqdm
             except ImportError:
                 self._bar = None

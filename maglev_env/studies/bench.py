@@ -77,6 +77,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from ..physics import _kernel
 from ..physics.params import PaperBridgeParams
 from ..physics.simulate import Scenario, SimulationConfig, simulate
 
@@ -418,7 +419,7 @@ def _memory_mb() -> dict[str, float]:
 
 def _ppo(budget: Budget) -> tuple[float | None, float | None]:
     """(PPO timesteps per second, fraction of that time in the environment), or Nones."""
-    try:
+    try:  # the train extra, optional: the PPO figures are null without it
         import torch
         from stable_baselines3 import PPO
         from stable_baselines3.common.vec_env import DummyVecEnv
@@ -569,8 +570,6 @@ def _version(package: str) -> str | None:
 
 def _numba_threads() -> int | None:
     """Threads of the compiled step (:func:`maglev_env.set_num_threads`), None without numba."""
-    from ..physics import _kernel
-
     return _kernel.get_num_threads() if _kernel.AVAILABLE else None
 
 

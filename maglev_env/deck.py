@@ -26,7 +26,7 @@ damper force that the irregularity rate r' makes, which the measured gap rate g'
 cannot separate (a broadband force of zero mean; the bridge modes, below 1.5 Hz, filter it).
 The vehicle starts on the approach, so the observer starts at rest.
 
-Accuracy against the simulator: tests/physics/test_deck.py.
+Accuracy against the simulator: tests/estimation/test_deck.py.
 """
 
 from __future__ import annotations

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -17,7 +16,6 @@ import numpy as np
 import pytest
 
 from maglev_env.cli import main
-from maglev_env.fileio import check_writable
 from maglev_env.physics.simulate import Crossing
 
 SUMMARY_KEYS = {
@@ -136,30 +134,6 @@ def test_simulate_save_writes_arrays_and_refuses_overwrite(
     code, _, err = _run(capsys, "simulate", "--save", str(target))
     assert code == 2 and "exists" in err and "--overwrite" in err
     assert target.read_bytes() == before
-
-
-@pytest.fixture
-def readonly_dir(tmp_path: Path) -> Iterator[Path]:
-    """A folder in which no file can be created, also for root (immutable attribute)."""
-    folder = tmp_path / "readonly"
-    folder.mkdir()
-    folder.chmod(0o555)
-    immutable = False
-    try:
-        try:
-            check_writable(folder)
-        except PermissionError:
-            pass
-        else:  # root ignores the mode bits
-            chattr = shutil.which("chattr")
-            if chattr is None or subprocess.run([chattr, "+i", str(folder)]).returncode != 0:
-                pytest.skip("cannot make a folder read-only here")
-            immutable = True
-        yield folder
-    finally:
-        if immutable:
-            subprocess.run([str(shutil.which("chattr")), "-i", str(folder)], check=True)
-        folder.chmod(0o755)
 
 
 def _no_crossing(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -34,7 +34,7 @@ from typing import Any
 
 import yaml
 
-from maglev_env.control.schedule import ScheduleSpec
+from maglev_env.control.schedule import ROUTES, ScheduleSpec
 from maglev_env.control.shield import ShieldSpec
 from maglev_env.fileio import (
     OutputFolderError,
@@ -79,7 +79,7 @@ __all__ = [
 
 SCHEDULED_KIND = "scheduled"  # the marker kind of a scheduled run folder
 PLAN_KEYS = ("env_id", "config", "algo", "schedule", "experts", "total_timesteps", "scenarios")
-EXPERT_KEYS = ("name", "anchor_ms", "set")
+EXPERT_KEYS = ("name", "anchor_ms", "set", "route")
 
 
 class ScheduleWorkerError(RuntimeError):
@@ -88,11 +88,14 @@ class ScheduleWorkerError(RuntimeError):
 
 @dataclass(frozen=True)
 class Expert:
-    """One expert of a plan: its name (folder), anchor wind (m/s) and train.py overrides."""
+    """One expert of a plan: its name (folder), anchor wind (m/s), train.py overrides and, in a
+    route schedule, its route ("ground" or "bridge": it trains on that route's environment and
+    acts only there; None: the plan's environment, both routes)."""
 
     name: str
     anchor_ms: float
     overrides: dict[str, Any] = field(default_factory=dict)
+    route: str | None = None
 
 
 @dataclass(frozen=True)
@@ -146,11 +149,19 @@ def load_plan(path: str | Path) -> Plan:
         overrides = item.get("set") or {}
         if not isinstance(overrides, Mapping):
             raise ValueError(f"schedule plan {path}: experts[{k}].set must be a mapping")
-        experts.append(Expert(name, item["anchor_ms"], dict(overrides)))
+        route = item.get("route")
+        if route is not None and route not in ROUTES:
+            raise ValueError(
+                f"schedule plan {path}: experts[{k}].route must be one of {list(ROUTES)}, "
+                f"got {route!r}"
+            )
+        experts.append(Expert(name, item["anchor_ms"], dict(overrides), route))
     if len({e.name for e in experts}) != len(experts):
         raise ValueError(f"schedule plan {path}: expert names must differ")
     raw_schedule = dict(data.get("schedule") or {})
     raw_schedule["anchors_ms"] = [e.anchor_ms for e in experts]
+    if any(e.route is not None for e in experts):
+        raw_schedule["routes"] = [e.route for e in experts]
     try:
         schedule = ScheduleSpec.parse(raw_schedule)
     except ValueError as exc:
@@ -195,7 +206,7 @@ def expert_args(plan: Plan, expert: Expert, base: Any, out: Path) -> Any:
     return replace(
         base,
         algo=plan.algo,
-        env_id=plan.env_id,
+        env_id=route_env_id(plan.env_id, expert.route),
         config=plan.config,
         total_timesteps=steps,
         out=out / EXPERTS_DIR / expert.name,
@@ -205,12 +216,29 @@ def expert_args(plan: Plan, expert: Expert, base: Any, out: Path) -> Any:
     )
 
 
+def route_env_id(env_id: str, route: str | None) -> str:
+    """The environment of ``route`` ("ground", "bridge") of the same version as ``env_id``
+    (``env_id`` itself for None); ValueError for an unknown id."""
+    from maglev_env.envs import ENV_DEFAULTS, env_defaults
+
+    if route is None:
+        return env_id
+    _, kwargs = env_defaults(env_id)
+    for other, (on_bridge, other_kwargs) in ENV_DEFAULTS.items():
+        if on_bridge == (route == "bridge") and other_kwargs == kwargs:
+            return other
+    raise ValueError(f"no {route} environment of the same version as {env_id}")
+
+
 def _shared(cfgs: list[dict[str, Any]], names: list[str]) -> None:
     """Experts must share their sensing and actuation (the benchmark's controller options: one
-    observation, one actuator layout) and run behind one shield (or none)."""
+    observation, one actuator layout; the deck observer's channels may differ, an expert without
+    them is given its own) and run behind one shield (or none)."""
     first = cfgs[0]
     for name, cfg in zip(names[1:], cfgs[1:], strict=True):
         for key in CONTROLLER_ENV_KEYS:
+            if key == "deck_observer":
+                continue
             a, b = first["env_kwargs"].get(key), cfg["env_kwargs"].get(key)
             if a != b:
                 raise ValueError(
@@ -359,7 +387,12 @@ def _train_experts(plan: Plan, base: Any, jobs: int, folder: Path, out: Path) ->
         "seed": base.seed,
         "schedule": plan.schedule.as_dict(),
         "experts": [
-            {"name": e.name, "anchor_ms": float(e.anchor_ms), "path": f"{EXPERTS_DIR}/{e.name}"}
+            {
+                "name": e.name,
+                "anchor_ms": float(e.anchor_ms),
+                **({"route": e.route} if e.route is not None else {}),
+                "path": f"{EXPERTS_DIR}/{e.name}",
+            }
             for e in plan.experts
         ],
         "scenarios": plan.scenarios,

@@ -3,6 +3,7 @@ expert was trained on."""
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 from typing import Any
 
@@ -185,3 +186,49 @@ def test_a_route_schedule_rides_each_route_as_the_run_trained_for_it(
     assert "is a route schedule already" in capsys.readouterr().err
     assert not (tmp_path / "r2").exists()
     assert yaml.safe_load((out / SCHEDULE_FILE).read_text())["experts"][0]["route"] == "ground"
+
+
+def test_a_route_plan_trains_each_expert_on_its_route(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    pytest.importorskip("stable_baselines3")
+    from agents import training
+    from agents.scheduled import load_plan, route_env_id
+    from train import main as train_main
+
+    assert route_env_id("MaglevGround-v1", "bridge") == "MaglevBridge-v1"
+    assert route_env_id("MaglevBridge-v0", "ground") == "MaglevGround-v0"
+    assert route_env_id("MaglevBridge-v1", None) == "MaglevBridge-v1"
+    main_plan = load_plan(ROOT / "agents/schedules/wind4_route.yml")
+    assert main_plan.schedule.routes == ("ground",) * 4 + ("bridge",) * 2
+
+    data = yaml.safe_load((ROOT / "agents/schedules/wind.yml").read_text())
+    data["config"] = str(ROOT / data["config"])
+    bridge = [
+        {**e, "name": f"bridge_{e['name']}", "route": "bridge"}
+        for e in copy.deepcopy(data["experts"])
+    ]
+    for e in bridge:
+        e["set"]["env_kwargs.deck_observer"] = True
+        e["set"].pop("eval_env_kwargs")
+    data["experts"] = [{**e, "route": "ground"} for e in data["experts"]] + bridge
+    plan = tmp_path / "plan.yml"
+    plan.write_text(yaml.safe_dump(data))
+    monkeypatch.setattr(training, "set_threads", lambda n: {})
+    out = tmp_path / "run"
+    argv = ["--schedule", str(plan), "--total-timesteps", "100", "--n-envs", "2", "--seed", "1"]
+    argv += ["--no-benchmark", "--no-progress", "--jobs", "1", "--out", str(out)]
+    assert train_main(argv) == 0, capsys.readouterr().err
+    spec, runs, _ = read_schedule(out)
+    assert spec.routes == ("ground", "ground", "bridge", "bridge")
+    for name, run in runs:
+        cfg = yaml.safe_load((run / "config.yml").read_text())
+        assert cfg["env_id"] == (
+            "MaglevBridge-v1" if name.startswith("bridge") else "MaglevGround-v1"
+        )
+        assert cfg["env_kwargs"].get("deck_observer", False) == name.startswith("bridge")
+
+    data["experts"][0]["route"] = "rail"
+    plan.write_text(yaml.safe_dump(data))
+    with pytest.raises(ValueError, match=r"experts\[0\]\.route must be one of"):
+        load_plan(plan)

@@ -12,6 +12,9 @@ on each route, the experts trained for it by the estimated mean crosswind
 environment gives the deck observer's channels, and an expert trained without them gets the
 channels it was trained on (:class:`~agents.controllers.ChannelSelect`).
 
+Either run may be a single train.py run folder instead of a scheduled one: that route's one
+expert, which acts alone there at every wind (named and anchored by ``--ROUTE-experts NAME``).
+
 OUT is a scheduled run folder (``schedule.yml``, ``experts/ground_NAME``,
 ``experts/bridge_NAME``, copies of the two runs' experts) that the benchmark and publish read as
 any other. It must not exist; it is written beside itself and renamed into place when whole.
@@ -29,7 +32,7 @@ from typing import Any
 
 import yaml
 
-from maglev_env.control.schedule import ROUTES, ScheduleSpec
+from maglev_env.control.schedule import DEFAULT_SCHEDULE_TAU_S, ROUTES, ScheduleSpec
 from maglev_env.fileio import atomic_write_text, make_temp_folder, replace_folder
 
 from .runfolder import (
@@ -40,6 +43,7 @@ from .runfolder import (
     check_creatable,
     check_run,
     hold,
+    read_config,
     read_schedule,
 )
 from .scheduled import SCHEDULED_KIND
@@ -92,13 +96,27 @@ def combine(
     sources = {"ground": Path(ground), "bridge": Path(bridge)}
     read = {}
     for route, run in sources.items():
+        if not (run / SCHEDULE_FILE).is_file() and (run / "config.yml").is_file():
+            # One train.py run: the route's one expert, named and anchored by the picks.
+            check_run(run)
+            first = (picks.get(route) or [("expert", None)])[0]
+            single = ScheduleSpec((first[1] or 0.0,), DEFAULT_SCHEDULE_TAU_S, (route,))
+            config = read_config(run / "config.yml")
+            read[route] = (
+                single,
+                [(first[0], run)],
+                {"env_id": config.env_id, "seed": config.seed},
+            )
+            continue
         spec, runs, record = read_schedule(run)
         if spec.routes is not None:
             raise RunFolderError(f"{run} is a route schedule already; give a one-route run")
         for _, expert in runs:
             check_run(expert)
         read[route] = (spec, runs, record)
-    taus = {read[r][0].tau_s for r in ROUTES}
+    # A single run takes the schedule run's time constant.
+    scheduled = [r for r in ROUTES if (sources[r] / SCHEDULE_FILE).is_file()]
+    taus = {read[r][0].tau_s for r in scheduled} or {DEFAULT_SCHEDULE_TAU_S}
     if len(taus) > 1:
         raise RunFolderError(f"the two runs differ in the schedule's tau_s ({sorted(taus)})")
     experts: list[dict[str, Any]] = []
@@ -173,8 +191,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         description="Combine a ground run's and a bridge run's wind schedules into a route "
         "schedule (module docstring).",
     )
-    parser.add_argument("ground", help="scheduled run folder trained on MaglevGround-v1")
-    parser.add_argument("bridge", help="scheduled run folder trained on MaglevBridge-v1")
+    parser.add_argument(
+        "ground", help="scheduled run folder (or one train.py run) trained on MaglevGround-v1"
+    )
+    parser.add_argument(
+        "bridge", help="scheduled run folder (or one train.py run) trained on MaglevBridge-v1"
+    )
     parser.add_argument("--out", required=True, help="the route schedule's new folder")
     for route in ROUTES:
         parser.add_argument(

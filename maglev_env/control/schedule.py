@@ -64,9 +64,9 @@ class ScheduleSpec:
     """The wind schedule of a :class:`ScheduledController`, checked.
 
     Attributes:
-        anchors_ms: the mean crosswind (m/s) each expert is made for, one per expert; on each
-            route, at least two that increase strictly; between two anchors the action blends
-            linearly.
+        anchors_ms: the mean crosswind (m/s) each expert is made for, one per expert, at
+            least two, increasing strictly (with routes: on each route, at least one, and a
+            route's one expert acts alone); between two anchors the action blends linearly.
         tau_s: low-pass time constant of the moment estimate (s), in (0, 60].
         routes: per expert, the guideway it acts on, ``"ground"`` (the rigid guideway) or
             ``"bridge"`` (the bridge route), or None for both; None for the whole tuple: every
@@ -80,7 +80,7 @@ class ScheduleSpec:
 
     def __post_init__(self) -> None:
         anchors = self.anchors_ms
-        if not isinstance(anchors, tuple) or len(anchors) < 2:
+        if not isinstance(anchors, tuple) or len(anchors) < (2 if self.routes is None else 1):
             raise ValueError(
                 f"schedule anchors_ms must be a tuple of at least two wind speeds, got {anchors!r}"
             )
@@ -101,13 +101,15 @@ class ScheduleSpec:
                 raise ValueError(
                     f"schedule routes must each be one of {list(ROUTES)} or None, got {bad!r}"
                 )
-        for route in ROUTES:
+        if self.routes is None:
+            if any(b <= a for a, b in itertools.pairwise(anchors)):
+                raise ValueError(f"schedule anchors_ms must increase strictly, got {anchors!r}")
+        for route in ROUTES if self.routes is not None else ():
+            # A route may have one expert, which acts alone there at every wind.
             own = [anchors[i] for i in self.experts_for(route == "bridge")]
-            if len(own) < 2 or any(b <= a for a, b in itertools.pairwise(own)):
-                where = f" on the {route} route" if self.routes is not None else ""
+            if any(b <= a for a, b in itertools.pairwise(own)):
                 raise ValueError(
-                    f"schedule anchors_ms{where} must be at least two that increase strictly, "
-                    f"got {own!r}"
+                    f"schedule anchors_ms on the {route} route must increase strictly, got {own!r}"
                 )
         if not _real(self.tau_s) or not 0.0 < float(self.tau_s) <= 60.0:
             raise ValueError(f"schedule tau_s must be in (0, 60] s, got {self.tau_s!r}")
@@ -120,9 +122,13 @@ class ScheduleSpec:
         return [i for i, r in enumerate(self.routes) if r in (route, None)]
 
     def for_route(self, on_bridge: bool) -> ScheduleSpec:
-        """The schedule of the experts of one route (:meth:`experts_for`), without routes."""
+        """The schedule of the experts of one route (:meth:`experts_for`), each marked with
+        that route (so that a route's one expert stays a valid schedule)."""
         own = self.experts_for(on_bridge)
-        return ScheduleSpec(tuple(self.anchors_ms[i] for i in own), self.tau_s)
+        route = "bridge" if on_bridge else "ground"
+        if not own:
+            raise ValueError(f"the schedule has no expert for the {route} route")
+        return ScheduleSpec(tuple(self.anchors_ms[i] for i in own), self.tau_s, (route,) * len(own))
 
     @classmethod
     def parse(cls, value: Any) -> ScheduleSpec:

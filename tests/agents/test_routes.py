@@ -26,8 +26,17 @@ ROUTES = ("ground", "ground", "bridge", "bridge", "bridge")
 def test_a_route_schedule_blends_the_experts_of_each_route() -> None:
     spec = ScheduleSpec((0.0, 5.0, 0.0, 2.0, 9.0), 1.0, ROUTES)
     assert spec.experts_for(False) == [0, 1] and spec.experts_for(True) == [2, 3, 4]
-    assert spec.for_route(True) == ScheduleSpec((0.0, 2.0, 9.0), 1.0)
+    assert spec.for_route(True) == ScheduleSpec((0.0, 2.0, 9.0), 1.0, ("bridge",) * 3)
     assert ScheduleSpec.parse(spec.as_dict()) == spec
+    # One expert on a route acts alone there, at every wind.
+    alone = ScheduleSpec((0.0, 5.0, 3.0), 1.0, ("ground", "ground", "bridge"))
+    bridge_cfg = TaskConfig(observation="estimate", on_bridge=True)
+    winds = np.array([0.0, 3.0, 20.0])
+    np.testing.assert_array_equal(WindSchedule(bridge_cfg, alone).weights(winds), np.ones((3, 1)))
+    # A schedule without an expert for a route cannot ride it.
+    bridge_only = ScheduleSpec((0.0, 5.0), 1.0, ("bridge", "bridge"))
+    with pytest.raises(ValueError, match="no expert for the ground route"):
+        WindSchedule(TaskConfig(observation="estimate", on_bridge=False), bridge_only)
     # An expert for both routes counts on each.
     both = ScheduleSpec((0.0, 5.0, 9.0), 1.0, ("ground", "bridge", None))
     assert both.experts_for(False) == [0, 2] and both.experts_for(True) == [1, 2]
@@ -42,7 +51,7 @@ def test_a_route_schedule_blends_the_experts_of_each_route() -> None:
     [
         (("ground", "ground", "rail", "bridge", "bridge"), r"one of \['ground', 'bridge'\]"),
         (("ground", "ground", "bridge"), "one route per expert"),
-        (("ground", "bridge", "bridge", "bridge", "bridge"), "on the ground route must be at"),
+        (("bridge", "ground", "bridge", "ground", "ground"), r"ground route must increase"),
         (
             ("ground", "bridge", "ground", "bridge", "bridge"),
             r"increase strictly, got \[0\.0, 0\.0\]",
@@ -137,18 +146,30 @@ def test_a_route_schedule_rides_each_route_as_the_run_trained_for_it(
     ]
     assert record["routes_from"] == {"ground": str(runs["ground"]), "bridge": str(runs["bridge"])}
 
+    # One train.py run as a route's one expert, acting alone there.
+    windy = runs["bridge"] / "experts" / "windy"
+    single = combine(runs["ground"], windy, tmp_path / "single", {"bridge": [("windy", None)]})
+    assert read_schedule(single)[0].routes == ("ground", "ground", "bridge")
+
     short = SimulationConfig(
         approach_m=10.0, exit_m=10.0, bridge=PaperBridgeParams(side_span_m=10.0, main_span_m=20.0)
     )
-    specs = parse_controllers(f"route={out},ground={runs['ground']},bridge={runs['bridge']}")
+    specs = parse_controllers(
+        f"route={out},ground={runs['ground']},bridge={runs['bridge']},single={single},windy={windy}"
+    )
     assert "(ground)" in specs[0].description and "(bridge)" in specs[0].description
     assert specs[0].env_kwargs["deck_observer"] is True
     scenarios = [make_scenario("ground", 150.0, 8.0), make_scenario("bridge", 150.0, 8.0)]
     result = benchmark(specs, scenarios, episodes=1, env_kwargs={"simulation": short})
     rows = {(r["controller"], r["scenario"]): r for r in result.rows}
-    for route, scenario in (("ground", "ground:150:8"), ("bridge", "bridge:150:8")):
+    for name, route, scenario in (
+        ("route", "ground", "ground:150:8"),
+        ("route", "bridge", "bridge:150:8"),
+        ("single", "ground", "ground:150:8"),
+        ("single", "windy", "bridge:150:8"),
+    ):
         for key in ("cabin_vertical_awk", "control_force_rms"):
-            assert rows["route", scenario][key] == rows[route, scenario][key]
+            assert rows[name, scenario][key] == rows[route, scenario][key]
     assert (
         rows["route", "ground:150:8"]["cabin_vertical_awk"]
         != rows["bridge", "ground:150:8"]["cabin_vertical_awk"]
@@ -164,7 +185,7 @@ def test_a_route_schedule_rides_each_route_as_the_run_trained_for_it(
     spec = read_schedule(picked)[0]
     assert spec.anchors_ms == (2.0, 5.0, 0.0, 3.0)
     for picks, match in (
-        ("windy@0", "on the bridge route must be at least two"),
+        ("windy@3,calm@0", "on the bridge route must increase strictly"),
         ("calm,gusty", "has no expert 'gusty'"),
     ):
         with pytest.raises(ValueError, match=match):

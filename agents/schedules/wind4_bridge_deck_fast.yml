@@ -1,12 +1,12 @@
 # The bridge route's experts: wind4_fast.yml's four wind regimes (fast expert settings,
-# agents/study/ppo_expert_fast.yml) trained from scratch on the bridge route (approach, bridge,
+# agents/hyperparams/ppo_expert_fast.yml) trained from scratch on the bridge route (approach, bridge,
 # exit) with the on-board deck observer's channels (deck_observer: the deck's deflection and rate
 # under each vertical magnet, maglev_env.deck), so that each expert feels the deck and sees a
 # realisable signal of its motion. Meant for 3M steps per expert.
 #   python train.py --schedule agents/schedules/wind4_bridge_deck_fast.yml --total-timesteps 3000000 --seed 0 --out runs/wind4_bridge_deck_fast_seed0
 algo: ppo
 env_id: MaglevBridge-v1
-config: agents/study/ppo_expert_fast.yml
+config: agents/hyperparams/ppo_expert_fast.yml
 total_timesteps: 3000000
 schedule: {tau_s: 1.0}
 experts:

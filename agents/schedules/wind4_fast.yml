@@ -1,4 +1,4 @@
-# wind4.yml with the throughput candidate of the expert settings (agents/study/ppo_expert_fast.yml:
+# wind4.yml with the throughput candidate of the expert settings (agents/hyperparams/ppo_expert_fast.yml:
 # 64 members of 64 steps, 4 epochs of 1,024; the same 4,096 samples a rollout). wind4.yml:
 # A wind schedule of four PPO experts, from scratch on the on-board estimate behind the LQG
 # shield (agents/hyperparams/ppo_expert.yml), each trained over the benchmark's speeds in its own
@@ -10,7 +10,7 @@
 #   python train.py --schedule agents/schedules/wind4_fast.yml --seed 0 --out runs/wind4_fast_seed0
 algo: ppo
 env_id: MaglevGround-v1
-config: agents/study/ppo_expert_fast.yml
+config: agents/hyperparams/ppo_expert_fast.yml
 total_timesteps: 1000000
 schedule: {tau_s: 1.0}
 experts:

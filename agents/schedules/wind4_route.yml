@@ -1,15 +1,15 @@
 # A route schedule (maglev_env.control.schedule.ScheduleSpec routes): on the rigid guideway the
-# four ground experts of wind4_fast.yml (calm air, light 0-6, moderate 5-14, strong 12-25 m/s);
-# on the bridge route two experts trained there with the on-board deck observer's channels
-# (deck_observer), light wind alone in still air and moderate wind from 3 m/s on. Fast expert
-# settings (agents/study/ppo_expert_fast.yml), 3M steps per expert. Which bridge experts and
-# anchors: chosen on the development grid (docs/learning.md, "Route schedules"): of the four
-# bridge-trained regimes, the light one rides the calm bridge best and the moderate one the
-# windy bridge; the strong one is worse than the moderate one in strong wind too.
+# four ground experts of wind4_fast.yml (calm air, light 0-6, moderate 5-14, strong 12-25 m/s),
+# blended by the estimated mean crosswind; on the bridge route one expert trained there with the
+# on-board deck observer's channels (deck_observer) over winds of 0-14 m/s, acting alone at every
+# wind. Fast expert settings (agents/hyperparams/ppo_expert_fast.yml), 3M steps per expert. The bridge
+# side was chosen on the development grid (docs/learning.md, "Route schedules"): the bridge-trained
+# experts of the calm and strong regimes are the weakest there, the moderate and wide ones the
+# most robust, and one wide expert rides the calm bridge best.
 #   python train.py --schedule agents/schedules/wind4_route.yml --seed 0 --out runs/wind4_route_seed0
 algo: ppo
 env_id: MaglevGround-v1
-config: agents/study/ppo_expert_fast.yml
+config: agents/hyperparams/ppo_expert_fast.yml
 total_timesteps: 3000000
 schedule: {tau_s: 1.0}
 experts:
@@ -44,22 +44,13 @@ experts:
       eval_freq: 250000
       eval_env_kwargs: {observation: estimate, speed_kmh: [60.0, 140.0], wind_speed: [12.0, 25.0]}
       n_eval_episodes: 4
-  - name: bridge_light
+  - name: bridge
     anchor_ms: 0.0
     route: bridge
     set:
-      env_kwargs.wind_speed: [0.0, 6.0]
+      env_kwargs.wind_speed: [0.0, 14.0]
       env_kwargs.deck_observer: true
       eval_freq: 500000
-      eval_env_kwargs: {observation: estimate, deck_observer: true, speed_kmh: [60.0, 140.0], wind_speed: [1.0, 6.0]}
-      n_eval_episodes: 4
-  - name: bridge_moderate
-    anchor_ms: 3.0
-    route: bridge
-    set:
-      env_kwargs.wind_speed: [5.0, 14.0]
-      env_kwargs.deck_observer: true
-      eval_freq: 500000
-      eval_env_kwargs: {observation: estimate, deck_observer: true, speed_kmh: [60.0, 140.0], wind_speed: [5.0, 14.0]}
-      n_eval_episodes: 4
+      eval_env_kwargs: {observation: estimate, deck_observer: true, speed_kmh: [60.0, 140.0], wind_speed: [0.0, 14.0]}
+      n_eval_episodes: 6
 scenarios: "bridge:100:20,bridge:60:0,bridge:140:10,bridge:100:30,ground:100:20,ground:60:0,ground:140:10,ground:100:30,ground:100:0"

@@ -1,7 +1,9 @@
-# A throughput candidate of the expert configuration (agents/hyperparams/ppo_expert.yml): the
-# same 4,096 samples per rollout from 64 members of 64 steps, 4 epochs of minibatches of 1,024
-# instead of 10 of 512. Measured for speed only (docs/performance.md, "Where the main job's
-# training time goes"); whether it learns as well is not known.
+# The main job's expert settings (agents/schedules/wind4_route.yml): the expert configuration of
+# agents/hyperparams/ppo_expert.yml with the same 4,096 samples per rollout from 64 members of 64
+# steps and 4 epochs of minibatches of 1,024 instead of 10 of 512, so that one training process
+# keeps 20,000 env steps/s and more on one thread (docs/performance.md, "Time to quality"). At
+# equal steps it learns less than ppo_expert.yml; with 3M steps per expert, in less wall time,
+# it learns more (docs/learning.md, "Held-out conditions").
 MaglevGround-v1: &expert
   n_envs: 64
   total_timesteps: 1000000

@@ -100,7 +100,7 @@ PPO_SETTINGS: dict[str, Any] = {
     "policy_kwargs": {"net_arch": {"pi": [128, 128], "vf": [128, 128]}},
 }
 """PPO of the throughput figures: fixed here, so that figures of different versions compare."""
-TRAINING_CONFIG = ("agents/hyperparams/ppo_expert.yml", "MaglevGround-v1")
+TRAINING_CONFIG = ("agents/hyperparams/ppo_expert_fast.yml", "MaglevGround-v1")
 """The main job's expert configuration (hyperparameter file, environment) of ``training_fps``."""
 
 KEYS = (

@@ -133,7 +133,8 @@ def test_committed_policies_load_and_run(folder: str) -> None:
         cfg = yaml.safe_load((run / "config.yml").read_text())
         assert {"seed", "command", "hyperparams", "versions"} <= set(cfg)
     assert (path / "benchmark" / "results.md").is_file()
-    assert sum(f.stat().st_size for f in path.rglob("*") if f.is_file()) < 5e6
+    # Small: some 1.2 MB per model (its zip, normaliser, curves) and 1 MB of benchmark.
+    assert sum(f.stat().st_size for f in path.rglob("*") if f.is_file()) < 1.2e6 * len(runs) + 1e6
     spec = model_spec("policy", path) if scheduled else sb3_spec("policy", path)
     env = MaglevBridgeEnv(**spec.env_kwargs)
     actions = []

@@ -2,7 +2,8 @@
 
 A coarse grid over the envelope the main job is made for (60-140 km/h, 0-25 m/s, ground and
 bridge), one held-out crossing each: the published main-job policy's blend and each of its
-experts alone must have a Wk-RMS no higher than the passive vehicle's. Slow (some 5 minutes):
+experts alone, on the route it acts on, must have a Wk-RMS no higher than the passive
+vehicle's. Slow (some 5 minutes):
 ``pytest -m slow tests/agents/test_robustness.py``.
 """
 
@@ -15,33 +16,38 @@ import pytest
 from agents._benchmark_specs import make_scenario
 from agents.benchmark import benchmark, parse_controllers
 from agents.grid import draw_grid
+from agents.runfolder import read_schedule
 
 ROOT = Path(__file__).resolve().parents[2]
-MAIN_JOB_POLICY = ROOT / "agents" / "pretrained" / "ppo_wind4_seed0"
+MAIN_JOB_POLICY = ROOT / "agents" / "pretrained" / "ppo_wind4_route_seed0"
 SPEEDS_KMH = (60.0, 100.0, 140.0)
 WINDS_MS = (0.0, 3.0, 8.0, 15.0, 25.0)
+CASES = ("ground", "bridge")
 
 
-def _coarse_grid() -> list:
+def _coarse_grid(case: str | None = None) -> list:
     return [
-        make_scenario(case, v, u)
-        for case in ("ground", "bridge")
+        make_scenario(c, v, u)
+        for c in CASES
+        if case in (None, c)
         for v in SPEEDS_KMH
         for u in WINDS_MS
     ]
 
 
-def _learned_specs() -> str:
-    experts = sorted(p.name for p in (MAIN_JOB_POLICY / "experts").iterdir() if p.is_dir())
-    return ",".join(
-        [f"blend={MAIN_JOB_POLICY}", *(f"{e}={MAIN_JOB_POLICY / 'experts' / e}" for e in experts)]
-    )
+def _learned_specs(case: str) -> str:
+    """The blend and each expert that acts on ``case``'s route (a route schedule's experts
+    ride only their own route)."""
+    spec, runs, _ = read_schedule(MAIN_JOB_POLICY)
+    own = spec.experts_for(case == "bridge")
+    return ",".join([f"blend={MAIN_JOB_POLICY}", *(f"{runs[i][0]}={runs[i][1]}" for i in own)])
 
 
 def test_the_coarse_grid_spans_the_envelope() -> None:
     grid = _coarse_grid()
     assert len(grid) == 30 and len(set(grid)) == 30
-    assert {sc.case for sc in grid} == {"ground", "bridge"}
+    assert {sc.case for sc in grid} == set(CASES)
+    assert sum(len(_coarse_grid(case)) for case in CASES) == 30
     assert draw_grid(1, 0)[0].speed_kmh[0] >= SPEEDS_KMH[0]  # the same envelope as --grid
 
 
@@ -49,18 +55,21 @@ def test_the_coarse_grid_spans_the_envelope() -> None:
 @pytest.mark.xfail(
     strict=True,
     raises=AssertionError,
-    reason="the published main job's calm expert, trained in still air only, is louder than "
-    "passive in wind when it acts alone (docs/learning.md, 'Held-out conditions'); strict, so "
-    "that a main job that passes turns this into a failure to be removed",
+    reason="the published main job's calm ground expert, trained in still air only, is louder "
+    "than passive in wind when it acts alone, and its bridge expert in strong wind "
+    "(docs/learning.md, 'Route schedules'); strict, so that a main job that passes turns this "
+    "into a failure to be removed",
 )
 def test_no_learned_controller_of_the_main_job_is_louder_than_passive(tmp_path: Path) -> None:
-    specs = parse_controllers("passive," + _learned_specs())
-    result = benchmark(specs, _coarse_grid(), episodes=1, out=None, figures=False)
-    wk = {(r["scenario"], r["controller"]): r["cabin_vertical_awk"] for r in result.rows}
-    louder = sorted(
-        (sc, name, value, wk[(sc, "passive")])
-        for (sc, name), value in wk.items()
-        if name != "passive" and value > wk[(sc, "passive")]
-    )
-    assert not result.unavailable, result.unavailable
+    louder = []
+    for case in CASES:
+        specs = parse_controllers("passive," + _learned_specs(case))
+        result = benchmark(specs, _coarse_grid(case), episodes=1, out=None, figures=False)
+        assert not result.unavailable, result.unavailable
+        wk = {(r["scenario"], r["controller"]): r["cabin_vertical_awk"] for r in result.rows}
+        louder += sorted(
+            (sc, name, value, wk[(sc, "passive")])
+            for (sc, name), value in wk.items()
+            if name != "passive" and value > wk[(sc, "passive")]
+        )
     assert not louder, louder

@@ -1,0 +1,137 @@
+format: 1
+env_id: MaglevGround-v1
+seed: 0
+schedule:
+  anchors_ms:
+  - 0.0
+  - 1.5
+  - 5.0
+  - 18.0
+  - 0.0
+  tau_s: 1.0
+  routes:
+  - ground
+  - ground
+  - ground
+  - ground
+  - bridge
+experts:
+- name: calm
+  anchor_ms: 0.0
+  route: ground
+  path: experts/calm
+- name: light
+  anchor_ms: 1.5
+  route: ground
+  path: experts/light
+- name: moderate
+  anchor_ms: 5.0
+  route: ground
+  path: experts/moderate
+- name: strong
+  anchor_ms: 18.0
+  route: ground
+  path: experts/strong
+- name: bridge
+  anchor_ms: 0.0
+  route: bridge
+  path: experts/bridge
+scenarios: bridge:100:20,bridge:60:0,bridge:140:10,bridge:100:30,ground:100:20,ground:60:0,ground:140:10,ground:100:30,ground:100:0
+command_line:
+  overrides: {}
+  env_kwargs: {}
+  total_timesteps: null
+  n_envs: null
+  threads: 1
+  jobs: 2
+wall_time_s: 345.7224593209994
+plan_file: agents/schedules/wind4_route.yml
+plan:
+  algo: ppo
+  env_id: MaglevGround-v1
+  config: agents/hyperparams/ppo_expert_fast.yml
+  total_timesteps: 3000000
+  schedule:
+    tau_s: 1.0
+  experts:
+  - name: calm
+    anchor_ms: 0.0
+    route: ground
+    set:
+      env_kwargs.wind_speed: 0.0
+      eval_freq: 250000
+      eval_env_kwargs:
+        observation: estimate
+        speed_kmh: 100.0
+        wind_speed: 0.0
+  - name: light
+    anchor_ms: 1.5
+    route: ground
+    set:
+      env_kwargs.wind_speed:
+      - 0.0
+      - 6.0
+      eval_freq: 250000
+      eval_env_kwargs:
+        observation: estimate
+        speed_kmh:
+        - 60.0
+        - 140.0
+        wind_speed:
+        - 1.0
+        - 6.0
+      n_eval_episodes: 4
+  - name: moderate
+    anchor_ms: 5.0
+    route: ground
+    set:
+      env_kwargs.wind_speed:
+      - 5.0
+      - 14.0
+      eval_freq: 250000
+      eval_env_kwargs:
+        observation: estimate
+        speed_kmh:
+        - 60.0
+        - 140.0
+        wind_speed:
+        - 5.0
+        - 14.0
+      n_eval_episodes: 4
+  - name: strong
+    anchor_ms: 18.0
+    route: ground
+    set:
+      env_kwargs.wind_speed:
+      - 12.0
+      - 25.0
+      eval_freq: 250000
+      eval_env_kwargs:
+        observation: estimate
+        speed_kmh:
+        - 60.0
+        - 140.0
+        wind_speed:
+        - 12.0
+        - 25.0
+      n_eval_episodes: 4
+  - name: bridge
+    anchor_ms: 0.0
+    route: bridge
+    set:
+      env_kwargs.wind_speed:
+      - 0.0
+      - 14.0
+      env_kwargs.deck_observer: true
+      eval_freq: 500000
+      eval_env_kwargs:
+        observation: estimate
+        deck_observer: true
+        speed_kmh:
+        - 60.0
+        - 140.0
+        wind_speed:
+        - 0.0
+        - 14.0
+      n_eval_episodes: 6
+  scenarios: bridge:100:20,bridge:60:0,bridge:140:10,bridge:100:30,ground:100:20,ground:60:0,ground:140:10,ground:100:30,ground:100:0

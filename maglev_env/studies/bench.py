@@ -185,7 +185,7 @@ class Budget:
             crossings=3,
             ppo_rollouts=2,
             side_by_side=True,
-            training_steps=65_536,
+            training_steps=262_144,
         )
 
     @classmethod

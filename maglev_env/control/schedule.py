@@ -101,9 +101,8 @@ class ScheduleSpec:
                 raise ValueError(
                     f"schedule routes must each be one of {list(ROUTES)} or None, got {bad!r}"
                 )
-        if self.routes is None:
-            if any(b <= a for a, b in itertools.pairwise(anchors)):
-                raise ValueError(f"schedule anchors_ms must increase strictly, got {anchors!r}")
+        if self.routes is None and any(b <= a for a, b in itertools.pairwise(anchors)):
+            raise ValueError(f"schedule anchors_ms must increase strictly, got {anchors!r}")
         for route in ROUTES if self.routes is not None else ():
             # A route may have one expert, which acts alone there at every wind.
             own = [anchors[i] for i in self.experts_for(route == "bridge")]

@@ -56,9 +56,8 @@ def test_the_coarse_grid_spans_the_envelope() -> None:
     strict=True,
     raises=AssertionError,
     reason="the published main job's calm ground expert, trained in still air only, is louder "
-    "than passive in wind when it acts alone, and its bridge expert in strong wind "
-    "(docs/learning.md, 'Route schedules'); strict, so that a main job that passes turns this "
-    "into a failure to be removed",
+    "than passive at 8-25 m/s when it acts alone (docs/learning.md, 'What is left'); strict, so "
+    "that a main job that passes turns this into a failure to be removed",
 )
 def test_no_learned_controller_of_the_main_job_is_louder_than_passive(tmp_path: Path) -> None:
     louder = []

@@ -216,6 +216,7 @@ def channels_of(frame: TaskConfig, own: TaskConfig) -> np.ndarray:
 
     def spans(config: TaskConfig) -> dict[str, tuple[int, int]]:
         out, start = {}, 0
+        # Sizes only: the nominal gap sets the gap's range, not its width.
         for name, size, *_ in observation_groups(config, 0, 0.01):
             out[name] = (start, size)
             start += size

@@ -80,9 +80,11 @@ class ScheduleSpec:
 
     def __post_init__(self) -> None:
         anchors = self.anchors_ms
-        if not isinstance(anchors, tuple) or len(anchors) < (2 if self.routes is None else 1):
+        least = 2 if self.routes is None else 1  # a route's one expert is a schedule
+        if not isinstance(anchors, tuple) or len(anchors) < least:
+            words = "two wind speeds" if least == 2 else "one wind speed"
             raise ValueError(
-                f"schedule anchors_ms must be a tuple of at least two wind speeds, got {anchors!r}"
+                f"schedule anchors_ms must be a tuple of at least {words}, got {anchors!r}"
             )
         for value in anchors:
             if not _real(value) or not 0.0 <= float(value) <= float(WIND_GRID_MS[-1]):

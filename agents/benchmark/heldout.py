@@ -9,7 +9,9 @@ and, per scenario, takes the best classical controller (the lowest Wk-RMS among 
 that ran there) and sets the learned one's Wk-RMS and band exits beside it. A scenario
 *qualifies* when that best classical controller is at least ``--min-gain`` (10 %) quieter than
 passive: only there is beating it a claim. The summary counts the qualifying scenarios where
-the learned controller is quieter with no more band exits (a *win*), the largest shortfall in
+the learned controller is quieter and leaves the band on no larger share of its crossings (a
+*win*: a learned row over several training seeds has that many times the crossings, so exits
+are compared as shares, not counts), the largest shortfall in
 points of Wk reduction against passive where it is not, and the scenarios where it is louder
 than passive. Prints a Markdown table and the summary; ``--json`` prints both as JSON.
 """
@@ -43,6 +45,8 @@ class Row:
     best_exits: int
     learned_wk: float
     learned_exits: int
+    best_crossings: int = 1
+    learned_crossings: int = 1
 
     @property
     def best_gain_pct(self) -> float:
@@ -62,7 +66,11 @@ class Row:
 
     @property
     def win(self) -> bool:
-        return self.learned_wk < self.best_wk and self.learned_exits <= self.best_exits
+        # Exit shares compared by cross-multiplying the counts: exact for integers.
+        fewer_exits = (
+            self.learned_exits * self.best_crossings <= self.best_exits * self.learned_crossings
+        )
+        return self.learned_wk < self.best_wk and fewer_exits
 
 
 @dataclass(frozen=True)
@@ -84,6 +92,17 @@ def _rows_of(path: Path) -> list[dict[str, Any]]:
     if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
         raise HeldoutError(f"{path}: no result rows (a benchmark's results.json has 'rows')")
     return rows
+
+
+def _crossings(row: dict[str, Any]) -> int:
+    """The crossings behind a row (a several-seed row's ``episodes`` counts them all)."""
+    n = row.get("episodes", 1)
+    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+        raise HeldoutError(
+            f"scenario {row.get('scenario')}, controller {row.get('controller')}: 'episodes' "
+            f"must be a positive integer, got {n!r}"
+        )
+    return n
 
 
 def compare(
@@ -112,6 +131,8 @@ def compare(
                 int(ctrl[best].get("band_exits", 0)),
                 float(ctrl[learned]["cabin_vertical_awk"]),
                 int(ctrl[learned].get("band_exits", 0)),
+                _crossings(ctrl[best]),
+                _crossings(ctrl[learned]),
             )
         )
     if not out:
@@ -136,7 +157,7 @@ def summarise(rows: Sequence[Row], min_gain_pct: float = 10.0) -> Summary:
 def markdown(rows: Sequence[Row], learned: str, min_gain_pct: float = 10.0) -> str:
     lines = [
         f"| scenario | passive Wk | best classical (Wk, reduction) | {learned} (Wk, reduction) "
-        "| behind (points) | exits (best) | qualifies |",
+        "| behind (points) | band exits/crossings (best) | qualifies |",
         "|---|---|---|---|---|---|---|",
     ]
     for r in rows:
@@ -144,7 +165,8 @@ def markdown(rows: Sequence[Row], learned: str, min_gain_pct: float = 10.0) -> s
         lines.append(
             f"| {r.scenario} | {r.passive_wk:.4f} | {r.best} {r.best_wk:.4f} "
             f"({r.best_gain_pct:+.1f} %) | {mark}{r.learned_wk:.4f} ({r.learned_gain_pct:+.1f} %)"
-            f"{mark} | {r.behind_points:+.1f} | {r.learned_exits} ({r.best_exits}) | "
+            f"{mark} | {r.behind_points:+.1f} | {r.learned_exits}/{r.learned_crossings} "
+            f"({r.best_exits}/{r.best_crossings}) | "
             f"{'yes' if r.qualifies(min_gain_pct) else 'no'} |"
         )
     return "\n".join(lines)

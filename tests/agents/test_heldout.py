@@ -43,6 +43,26 @@ def test_best_classical_wins_and_shortfalls() -> None:
     assert summarise(list(rows.values()), min_gain_pct=45.0).qualifying == 2  # a and b
 
 
+def test_band_exits_are_compared_as_shares_of_crossings() -> None:
+    # Three training seeds of 2 crossings each: 6 of 6 against 2 of 2 is the same share (a
+    # win where quieter); 3 of 6 against 0 of 2 and 4 of 6 against 1 of 2 are not.
+    def rows(learned_exits: int, best_exits: int) -> list[dict]:
+        return [
+            {**_row("e", "passive", 0.1), "episodes": 2},
+            {**_row("e", "lqr", 0.06, best_exits), "episodes": 2},
+            {**_row("e", "rl", 0.05, learned_exits), "episodes": 6},
+        ]
+
+    assert compare(rows(6, 2), "rl")[0].win
+    assert compare(rows(3, 1), "rl")[0].win
+    assert not compare(rows(3, 0), "rl")[0].win
+    assert not compare(rows(4, 1), "rl")[0].win
+    bad = rows(0, 0)
+    bad[2]["episodes"] = 0
+    with pytest.raises(ValueError, match="'episodes' must be a positive integer"):
+        compare(bad, "rl")
+
+
 def test_the_command_reads_a_results_file(tmp_path: Path) -> None:
     path = tmp_path / "results.json"
     path.write_text(json.dumps({"rows": ROWS}))

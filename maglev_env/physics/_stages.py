@@ -325,17 +325,12 @@ def advance_range(b_lo, b_hi, n_sub, vw):  # pragma: no cover - compiled
 def magnet_coils(b, n, phi, phr, irr, rate, vw):  # pragma: no cover - compiled
     """The magnets of member ``b`` over one physics step, after its Newmark step
     (``MagnetBank.advance``): the gap deviation, gap rate and bogie acceleration of each
-    vertical magnet at the new state (``CrossingEngine.gap_signals``), the coil and controller
-    over ``ems_sub`` exact sub-steps from the signals of the last state, then the remainder of
-    the magnet force that the next step adds. ``phi``, ``phr``, ``irr`` and ``rate``: the
-    step's contact shapes, convective rates, irregularity and its rate."""
+    vertical magnet at the new state (``CrossingEngine.gap_signals``), then
+    :func:`magnet_update` on them. ``phi``, ``phr``, ``irr`` and ``rate``: the step's contact
+    shapes, convective rates, irregularity and its rate."""
     u, v, a, e_map, e_nz = vw.u, vw.v, vw.a, vw.e_map, vw.e_nz
-    tab, modulation, n_coil = vw.magnets, vw.modulation, vw.ems_sub
-    k_f, r, kc, u_max, i_max, g0, floor = vw.ems
-    use_rate = vw.use_rate != 0
-    r_loop = r + kc
-    two_k = 2.0 * k_f
-    h = vw.dt / n_coil
+    tab, modulation = vw.magnets, vw.modulation
+    h = vw.dt / vw.ems_sub
     for j in range(tab.shape[2]):
         rel = 0.0
         rel_v = 0.0
@@ -348,51 +343,68 @@ def magnet_coils(b, n, phi, phr, irr, rate, vw):  # pragma: no cover - compiled
         for i in range(n):
             rel -= phi[j, i] * u[b, i]
             rel_v -= phi[j, i] * v[b, i] + phr[j, i] * u[b, i]
-        dg1 = irr[j] - rel
-        gr1 = rate[j] - rel_v
-        cr1 = gr1 if use_rate else gr1 - rate[j]
-        dg0, cr0 = tab[MAG_SIG_GAP, b, j], tab[MAG_SIG_RATE, b, j]
-        ac0, gr0 = tab[MAG_SIG_ACC, b, j], tab[MAG_SIG_GAP_RATE, b, j]
-        cur, q = tab[MAG_CURRENT, b, j], tab[MAG_INTEGRAL, b, j]
-        base = tab[MAG_I0, b, j] + modulation[b, j]
-        gap_gain, rate_gain = tab[MAG_GAP_GAIN, b, j], tab[MAG_RATE_GAIN, b, j]
-        int_gain, acc_gain = tab[MAG_INT_GAIN, b, j], tab[MAG_ACC_GAIN, b, j]
-        for ks in range(n_coil):
-            theta = (ks + 0.5) / n_coil
-            dg = dg0 + theta * (dg1 - dg0)
-            ctrl = cr0 + theta * (cr1 - cr0)
-            ab = ac0 + theta * (acc - ac0)
-            true_rate = gr0 + theta * (gr1 - gr0)
-            q_mid = q + 0.5 * h * dg
-            ref = base + gap_gain * dg + rate_gain * ctrl + int_gain * q_mid
-            ref -= acc_gain * ab
-            ref = min(max(ref, 0.0), i_max)
-            gap = max(g0 + dg, floor)
-            inductance = two_k / gap
-            motional = true_rate / gap
-            command = r_loop * ref - kc * cur
-            if abs(command) > u_max:
-                alpha = (u_max if command > 0.0 else -u_max) / inductance
-                beta = r / inductance - motional
-            else:
-                alpha = (r_loop * ref) / inductance
-                beta = r_loop / inductance - motional
-            x = -beta * h
-            weight = 1.0 + 0.5 * x if abs(x) < 1e-8 else math.expm1(x) / x
-            cur = cur * math.exp(x) + alpha * h * weight
-            cur = min(max(cur, 0.0), i_max)
-            q = q + h * dg
-        tab[MAG_CURRENT, b, j] = cur
-        tab[MAG_INTEGRAL, b, j] = q
-        tab[MAG_SIG_GAP, b, j] = dg1
-        tab[MAG_SIG_RATE, b, j] = cr1
-        tab[MAG_SIG_ACC, b, j] = acc
-        tab[MAG_SIG_GAP_RATE, b, j] = gr1
-        ratio = cur / max(g0 + dg1, floor)
-        linear = (tab[MAG_KV, b, j] * dg1 + tab[MAG_CV, b, j] * (gr1 - rate[j])) + tab[
-            MAG_CR, b, j
-        ] * rate[j]
-        tab[MAG_REMAINDER, b, j] = (k_f * (ratio * ratio) - tab[MAG_LOAD, b, j]) - linear
+        magnet_update(
+            tab, b, j, irr[j] - rel, rate[j] - rel_v, acc, rate[j], modulation[b, j], h, vw
+        )
+
+
+@njit(cache=True, inline="always")
+def magnet_update(tab, col, j, dg1, gr1, acc, rough_rate, mod, h, vw):  # pragma: no cover
+    """Magnet ``j`` of column ``col`` of ``tab`` (rows ``MAGNET_ROWS``: the engine's table,
+    column a member, or a structure-of-arrays block's, column a lane) over one physics step
+    to the Newmark state with gap deviation ``dg1``, gap rate ``gr1``, bogie acceleration
+    ``acc`` and roughness rate ``rough_rate``, under the held current modulation ``mod`` (A):
+    the coil and controller over ``ems_sub`` exact sub-steps of ``h`` from the signals of the
+    last state, then the remainder of the magnet force that the next step adds. The formulas
+    and their order are ``MagnetBank.advance``'s, operation for operation, so that the two
+    agree to the bit on the same inputs (libm's expm1 on both)."""
+    k_f, r, kc, u_max, i_max, g0, floor = vw.ems
+    n_coil = vw.ems_sub
+    r_loop = r + kc
+    two_k = 2.0 * k_f
+    cr1 = gr1 if vw.use_rate != 0 else gr1 - rough_rate
+    dg0, cr0 = tab[MAG_SIG_GAP, col, j], tab[MAG_SIG_RATE, col, j]
+    ac0, gr0 = tab[MAG_SIG_ACC, col, j], tab[MAG_SIG_GAP_RATE, col, j]
+    cur, q = tab[MAG_CURRENT, col, j], tab[MAG_INTEGRAL, col, j]
+    base = tab[MAG_I0, col, j] + mod
+    gap_gain, rate_gain = tab[MAG_GAP_GAIN, col, j], tab[MAG_RATE_GAIN, col, j]
+    int_gain, acc_gain = tab[MAG_INT_GAIN, col, j], tab[MAG_ACC_GAIN, col, j]
+    for ks in range(n_coil):
+        theta = (ks + 0.5) / n_coil
+        dg = dg0 + theta * (dg1 - dg0)
+        ctrl = cr0 + theta * (cr1 - cr0)
+        ab = ac0 + theta * (acc - ac0)
+        true_rate = gr0 + theta * (gr1 - gr0)
+        q_mid = q + 0.5 * h * dg
+        ref = base + gap_gain * dg + rate_gain * ctrl + int_gain * q_mid
+        ref -= acc_gain * ab
+        ref = min(max(ref, 0.0), i_max)
+        gap = max(g0 + dg, floor)
+        inductance = two_k / gap
+        motional = true_rate / gap
+        command = r_loop * ref - kc * cur
+        if abs(command) > u_max:
+            alpha = (u_max if command > 0.0 else -u_max) / inductance
+            beta = r / inductance - motional
+        else:
+            alpha = (r_loop * ref) / inductance
+            beta = r_loop / inductance - motional
+        x = -beta * h
+        weight = 1.0 + 0.5 * x if abs(x) < 1e-8 else math.expm1(x) / x
+        cur = cur + (h * (alpha - beta * cur)) * weight
+        cur = min(max(cur, 0.0), i_max)
+        q = q + h * dg
+    tab[MAG_CURRENT, col, j] = cur
+    tab[MAG_INTEGRAL, col, j] = q
+    tab[MAG_SIG_GAP, col, j] = dg1
+    tab[MAG_SIG_RATE, col, j] = cr1
+    tab[MAG_SIG_ACC, col, j] = acc
+    tab[MAG_SIG_GAP_RATE, col, j] = gr1
+    ratio = cur / max(g0 + dg1, floor)
+    linear = (tab[MAG_KV, col, j] * dg1 + tab[MAG_CV, col, j] * (gr1 - rough_rate)) + tab[
+        MAG_CR, col, j
+    ] * rough_rate
+    tab[MAG_REMAINDER, col, j] = (k_f * (ratio * ratio) - tab[MAG_LOAD, col, j]) - linear
 
 
 @njit(cache=True)

@@ -99,11 +99,24 @@ def check_suspension(value: object, name: str = "suspension") -> str:
     return value
 
 
-def _phi1(x: FloatArray) -> FloatArray:
-    """(exp(x) - 1) / x, 1 at x = 0 (the exponential integrator's weight of a constant input)."""
+def libm_expm1(x: FloatArray) -> FloatArray:
+    """expm1 of each element by the C library (``math.expm1``), as the compiled step calls it.
+
+    numpy's own vectorised expm1 (its AVX2 / AVX-512 loops) differs from the C library's by one
+    ulp on some 8 % of the coil's arguments (docs/ems.md, "Bit for bit"), which would part the
+    two paths by round-off from the first step. Element by element costs the numpy path a
+    fifth at 64 members (5.3 ms per control step against 4.4), little for one (2.38 ms
+    against 2.34)."""
+    flat = np.ravel(x).tolist()
+    return np.fromiter(map(math.expm1, flat), float, len(flat)).reshape(np.shape(x))
+
+
+def phi1(x: FloatArray) -> FloatArray:
+    """(exp(x) - 1) / x, 1 + x / 2 for abs(x) < 1e-8 (the exponential integrator's weight of a
+    constant input), from the C library's expm1 as the compiled step evaluates it."""
     small = np.abs(x) < 1e-8
     safe = np.where(small, 1.0, x)
-    return np.where(small, 1.0 + 0.5 * x, np.expm1(safe) / safe)
+    return np.where(small, 1.0 + 0.5 * x, libm_expm1(safe) / safe)
 
 
 MAGNET_GAINS: tuple[str, ...] = (
@@ -345,8 +358,10 @@ class MagnetBank:
             # Unsaturated: L di/dt = R' (i_ref - i) + L i g'/g; at the limit: u_max - R i.
             alpha = np.where(saturated, np.sign(command) * u_max, r_loop * ref) / inductance
             beta = np.where(saturated, r, r_loop) / inductance - motional
-            x = -beta * h
-            i = i * np.exp(x) + alpha * h * _phi1(x)
+            # i(t + h) = i + h (alpha - beta i) phi1(-beta h): the exact solution, written
+            # with one transcendental (e^x = 1 + x phi1(x)); at the balance alpha = beta i
+            # the increment is zero exactly.
+            i = i + (h * (alpha - beta * i)) * phi1(-beta * h)
             i = np.minimum(np.maximum(i, 0.0), i_max)
             q = q + h * dg
         self.current[...] = i

@@ -1,6 +1,8 @@
 """The compiled step with the EMS magnets (suspension="ems") against the numpy path
-(:class:`~maglev_env.physics.levitation.MagnetBank`), and the compiled forms against each other
-bit for bit: the magnets' coils, controllers and force remainders in the scalar stages."""
+(:class:`~maglev_env.physics.levitation.MagnetBank`): the magnet stage bit for bit on the same
+inputs, whole steps to the round-off of the Newmark step's sums (as the linear path), and the
+compiled forms against each other bit for bit: the magnets' coils, controllers and force
+remainders in the scalar stages and in the structure-of-arrays step."""
 
 from __future__ import annotations
 
@@ -8,6 +10,7 @@ import numpy as np
 import pytest
 
 from maglev_env.physics import _kernel
+from maglev_env.physics import _stages as st
 from maglev_env.physics.engine import CrossingEngine, kernel_available
 from maglev_env.physics.simulate import Crossing, Scenario, SimulationConfig
 
@@ -29,6 +32,63 @@ def _engines(cfg: SimulationConfig, on_bridge: bool, batch: int = 3) -> list[Cro
 
 def _scaled(x: np.ndarray, y: np.ndarray, tol: float, name: str) -> None:
     np.testing.assert_allclose(x, y, rtol=0, atol=tol * np.abs(y).max(), err_msg=name)
+
+
+@needs_numba
+@pytest.mark.parametrize(
+    ("on_bridge", "wind", "include_rate"), [(True, 10.0, False), (False, 20.0, True)]
+)
+def test_magnet_stage_equals_numpy_magnets_to_the_bit(
+    on_bridge: bool, wind: float, include_rate: bool
+) -> None:
+    # A short crossing on the numpy path (members at 140 and 100 km/h in strong wind, random
+    # current modulations): at each physics step the signals MagnetBank.advance receives are
+    # handed to the compiled stage (_stages.magnet_update) on its own copy of the table, which
+    # must stay equal to the numpy bank's to the bit, currents, integrals and remainders.
+    cfg = SimulationConfig(suspension="ems", include_irregularity_rate=include_rate)
+    engine = CrossingEngine(cfg, on_bridge, batch_size=2)
+    for i, (v, load) in enumerate([(140.0, 1.0), (100.0, 0.0)]):
+        engine.reset_member(i, v, wind, load, np.random.default_rng(7 + i))
+    bank = engine.magnets
+    assert bank is not None
+    packed = engine._kernel_packed()
+    views = _kernel.physics_views(packed.arguments(engine, np.zeros(packed.scratch_size)))
+    table = bank.table.copy()
+    views = views._replace(magnets=table)
+    h = engine.dt / cfg.ems.coil_substeps
+    numpy_advance = bank.advance
+    steps = [0]
+    seen: list[np.ndarray] = []
+
+    def both(
+        gap: np.ndarray, rate: np.ndarray, rough: np.ndarray, acc: np.ndarray, mod: np.ndarray
+    ) -> None:
+        numpy_advance(gap, rate, rough, acc, mod)
+        for b in range(engine.batch):
+            for j in range(bank.n_magnets):
+                signals = (gap[b, j], rate[b, j], acc[b, j], rough[b, j], mod[b, j])
+                st.magnet_update(table, b, j, *signals, h, views)
+        np.testing.assert_array_equal(table, bank.table, err_msg=f"step {steps[0]}")
+        steps[0] += 1
+        seen.append(bank.current.copy())
+
+    bank.advance = both  # type: ignore[method-assign]
+    rng = np.random.default_rng(2)
+    # 1.2 s: random modulations (a step of 0.13 A already asks the inner loop for more than
+    # the chopper's 400 V: K_c = 3,028 V/A), then 0.1 s at -100 A and 0.15 s at +40 A, which
+    # drive the currents to both ends (the coil slews about 330 A/s at the voltage limit).
+    for k in range(120):
+        modulation = rng.uniform(-3.0, 3.0, (2, 6))
+        if 85 <= k < 95:
+            modulation -= 100.0
+        elif k >= 105:
+            modulation += 40.0
+        engine.step_many(None, 5, use_kernel=False, current_modulation=modulation)
+    assert steps[0] == 600
+    currents = np.array(seen)
+    # At the upper limit the clip holds the current; towards zero the inner loop leaves the
+    # voltage limit at 0.13 A and decays it exponentially.
+    assert (currents == cfg.ems.magnet.current_limit_a).any() and currents.min() < 1e-3
 
 
 @needs_numba

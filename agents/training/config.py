@@ -32,6 +32,7 @@ from maglev_env.envs.maglev_bridge import task_config
 from ..runfolder import read_yaml
 from .balance import check_balance
 from .dotted import set_dotted
+from .paired import check_twin
 
 # sbx_sac: SAC of sbx-rl (Stable-Baselines3 on JAX); tqc: TQC of sb3-contrib (the algos extra).
 ALGOS = ("ppo", "sac", "td3", "tqc", "sbx_sac")
@@ -54,6 +55,7 @@ RUN_KEYS = (
     "residual_scale",
     "shield",
     "balance_wind_bin_ms",
+    "twin_baseline",
     "stages",
 )
 # The rl-baselines3-zoo's names of run keys: an entry may use either (not both), and is read
@@ -577,6 +579,7 @@ def resolve(args: TrainArgs) -> dict[str, Any]:
         "residual_scale": residual_scale,
         "shield": None if shield is None else shield.to_dict(),
         "balance_wind_bin_ms": check_balance(run.get("balance_wind_bin_ms"), source),
+        "twin_baseline": check_twin(run.get("twin_baseline", False), source),
         "hyperparams": hp,
         "hyperparams_file": _shown(hp_path),
         "set": _plain(args.overrides),

@@ -10,6 +10,7 @@ Wrap it in ``VecMonitor`` for episode statistics and ``VecNormalize`` for normal
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from typing import Any, cast
 
@@ -26,6 +27,11 @@ from maglev_env.task import SuspensionTask
 
 _K0, _K1, _K2, _K3 = REWARD_TERMS  # the keys of step_wait's info dicts
 _GAP, _TRUNCATED = "gap_deviation_max", "TimeLimit.truncated"
+TWIN_REWARD = "reward_twin"
+"""The info key of the twin's reward of the step (``twin=True``)."""
+# The twin's terms that enter its reward: not the termination term, which the twin (run past
+# band exits) would pay on every step outside the band.
+_TWIN_TERMS = tuple(k for k in REWARD_TERMS if k != "reward_termination")
 
 
 class MaglevSB3VecEnv(VecEnv):
@@ -53,6 +59,13 @@ class MaglevSB3VecEnv(VecEnv):
             ``num_envs`` members run a sequential evaluation's crossings all at once (the
             same crossings as long as the steps draw nothing from the generator: without
             sensor noise). Later autoresets go on from that generator.
+        twin: also run a twin of every member: the same crossing (its generator's state
+            copied at each reset, so the same speed, wind, load, roughness and gusts) with the
+            base alone (the agent's action zero: the passive suspension without a base), behind
+            the same shield, run past band exits and reset with its member. ``info["reward_twin"]``
+            is the twin's reward of the step (its comfort, gap and effort terms): what the
+            reference controller earned on the same stretch of the same crossing, a baseline
+            that depends on the exogenous inputs only (agents.training.paired).
         **kwargs: the environment arguments of :class:`maglev_env.envs.MaglevBridgeEnv`.
     """
 
@@ -67,6 +80,7 @@ class MaglevSB3VecEnv(VecEnv):
         shield: Any = None,
         reseed: int | None = None,
         reseed_stream: bool = False,
+        twin: bool = False,
         **kwargs: Any,
     ) -> None:
         if not (isinstance(num_envs, int) and num_envs >= 1):
@@ -88,6 +102,16 @@ class MaglevSB3VecEnv(VecEnv):
         self._steps = np.zeros(num_envs, dtype=np.int64)
         self._actions: np.ndarray | None = None
         self._obs: np.ndarray | None = None  # the last raw observations (the base's input)
+        self.twin: SuspensionTask | None = None
+        self._twin_pipeline: ActionPipeline | None = None
+        self._twin_rngs: list[np.random.Generator] = []
+        self._twin_obs: np.ndarray | None = None
+        if twin:
+            twin_kwargs = {**kwargs, "terminate_on_band_exit": False}
+            self.twin = SuspensionTask(task_config(twin_kwargs, on_bridge), num_envs, bridge)
+            self._twin_pipeline = ActionPipeline(self.twin.config, base, residual_scale, shield)
+            self._twin_rngs = [np.random.default_rng(0) for _ in range(num_envs)]
+            self._twin_obs = np.zeros((num_envs, obs_space.shape[0]), dtype=np.float32)
 
     @property
     def base(self) -> Any:
@@ -104,7 +128,14 @@ class MaglevSB3VecEnv(VecEnv):
 
     def _reset_member(self, i: int) -> np.ndarray:
         options = self._options[i] or None
-        obs = self.task.reset_member(i, self._rng(i), options)
+        rng = self._rng(i)
+        if self.twin is not None:
+            # The generator as the member finds it, so that the twin draws the same crossing.
+            self._twin_rngs[i] = copy.deepcopy(rng)
+            twin_obs = self.twin.reset_member(i, self._twin_rngs[i], options)
+            assert self._twin_obs is not None
+            self._twin_obs[i] = twin_obs
+        obs = self.task.reset_member(i, rng, options)
         e = self.task.engine
         self.reset_infos[i] = {
             "speed_kmh": float(e.speed_kmh[i]),
@@ -125,8 +156,26 @@ class MaglevSB3VecEnv(VecEnv):
         self._reset_seeds()
         self._reset_options()
         self.pipeline.reset()
+        if self._twin_pipeline is not None:
+            self._twin_pipeline.reset()
         self._obs = obs.astype(np.float32)
         return self._obs.copy()
+
+    def _twin_step(self) -> list[float]:
+        """One step of every twin with the base's action alone: its rewards."""
+        assert self.twin is not None and self._twin_pipeline is not None
+        assert self._twin_obs is not None
+        zero = np.zeros((self.num_envs, self.task.n_actions))
+        # The twin's base reads float32 observations, as the member's does (the adapter's).
+        obs = self._twin_obs
+        actions = cast(
+            np.ndarray, self._twin_pipeline(obs, zero) if self._twin_pipeline.reads_obs else zero
+        )
+        next_obs, terms, _, _ = self.twin.step(
+            actions, self._twin_rngs, np.ones(self.num_envs, dtype=bool)
+        )
+        self._twin_obs = next_obs.astype(np.float32)
+        return cast(np.ndarray, sum(terms[k] for k in _TWIN_TERMS)).tolist()
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = check_action(actions, (self.num_envs, self.task.n_actions))
@@ -146,6 +195,7 @@ class MaglevSB3VecEnv(VecEnv):
             actions, rngs, np.ones(self.num_envs, dtype=bool)
         )
         self._actions = None
+        twin_rewards = self._twin_step() if self.twin is not None else None
         self._steps += 1
         if self.max_episode_steps is not None:
             truncated = truncated | ((self._steps >= self.max_episode_steps) & ~terminated)
@@ -168,12 +218,17 @@ class MaglevSB3VecEnv(VecEnv):
             {_K0: r0, _K1: r1, _K2: r2, _K3: r3, _GAP: gap, _TRUNCATED: cut}
             for r0, r1, r2, r3, gap, cut in columns
         ]
+        if twin_rewards is not None:
+            for info, r in zip(infos, twin_rewards, strict=True):
+                info[TWIN_REWARD] = r
         obs = obs.astype(np.float32)
         if dones.any():
             for i in np.flatnonzero(dones).tolist():
                 infos[i]["terminal_observation"] = obs[i].copy()
                 obs[i] = self._reset_member(i).astype(np.float32)
             self.pipeline.reset(dones)
+            if self._twin_pipeline is not None:
+                self._twin_pipeline.reset(dones)
         self._obs = obs.copy()
         return obs, rewards.astype(np.float32), dones, infos
 

@@ -103,6 +103,7 @@ from .config import (
     _ranges,
     resolve,
 )
+from .paired import VecPairedReward
 from .sb3_vec_env import MaglevSB3VecEnv
 
 __all__ = [
@@ -157,14 +158,18 @@ def make_vec_env(
     shield: Any = None,
     balance_wind_bin_ms: float | None = None,
     crossings_in_turn: bool = False,
+    twin_baseline: bool = False,
 ):
-    """MaglevSB3VecEnv -> VecMonitor -> VecWindBalance (if ``balance_wind_bin_ms`` and
-    ``training``) -> VecNormalize (if ``normalize``).
+    """MaglevSB3VecEnv -> VecMonitor -> VecPairedReward (if ``twin_baseline``) ->
+    VecWindBalance (if ``balance_wind_bin_ms`` and ``training``) -> VecNormalize (if
+    ``normalize``).
 
     ``base``: the agent learns a residual on this controller (maglev_env.control.residual);
     ``shield``: the safety layer (maglev_env.control.shield) between the agent and the vehicle;
     ``balance_wind_bin_ms``: the training reward weighs every wind-speed bin alike
-    (agents.training.balance). Not ``training``: every reset seeds the members again (the same
+    (agents.training.balance); ``twin_baseline``: in training, less the reward of a twin that
+    rides the same crossing with the base alone (agents.training.paired). Not ``training``:
+    every reset seeds the members again (the same
     crossings each time), member i with ``seed + i``, or with ``crossings_in_turn`` the
     members in turn from one generator seeded ``seed``: the crossings one environment seeded
     ``seed`` runs one after the other, all at once (MaglevSB3VecEnv's ``reseed_stream``).
@@ -178,10 +183,13 @@ def make_vec_env(
         shield=shield,
         reseed=None if training else seed,
         reseed_stream=crossings_in_turn and not training,
+        twin=twin_baseline and training,
         **_ranges({**registered, **env_kwargs}),
     )
     venv.seed(seed)
     venv = VecMonitor(venv)
+    if twin_baseline:
+        venv = VecPairedReward(venv, active=training)
     if balance_wind_bin_ms is not None:
         venv = VecWindBalance(venv, balance_wind_bin_ms, active=training)
     if normalize:
@@ -492,6 +500,7 @@ def _train(args: TrainArgs, cfg: dict[str, Any], out: Path) -> Path:
             cfg["normalize"],
             **residual,
             balance_wind_bin_ms=cfg.get("balance_wind_bin_ms"),
+            twin_baseline=cfg.get("twin_baseline", False),
         )
         eval_env = None
         try:
@@ -522,6 +531,7 @@ def make_eval_env(cfg: dict[str, Any]) -> Any:
         **_pipeline_kwargs(cfg),
         balance_wind_bin_ms=cfg.get("balance_wind_bin_ms"),
         crossings_in_turn=True,
+        twin_baseline=cfg.get("twin_baseline", False),
     )
     if cfg["normalize"]:
         eval_env.norm_reward = False
@@ -781,6 +791,7 @@ def _stage_env(cfg: dict[str, Any], env_kwargs: dict[str, Any], env_id: str) -> 
         cfg["normalize"],
         **residual,
         balance_wind_bin_ms=cfg.get("balance_wind_bin_ms"),
+        twin_baseline=cfg.get("twin_baseline", False),
     )
 
 

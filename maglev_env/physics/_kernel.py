@@ -375,18 +375,17 @@ def _advance_soa(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
             soa.wind_loads(vw, sw)
             soa.external_force(vw, sw)
             soa.newmark_step(vw, sw)
+            soa.magnet_coils(vw, sw)
         soa.gap_signals(vw, sw, b0, nl, n_sub)
 
 
 @njit(cache=True)
 def _advance(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
     """Members ``b_lo .. b_hi - 1``: :func:`_advance_soa` where it applies and the range has
-    SOA_MIN_MEMBERS or more, and without the magnets, else :func:`_advance_range` (the same
-    results)."""
+    SOA_MIN_MEMBERS or more, else :func:`_advance_range` (the same results)."""
     n = unpack(pk, "u").shape[1] - unpack(pk, "mass_v").shape[0]
     soa_ok = _soa_applies(n, unpack(pk, "kp").shape[0], n_sub)
-    # The magnets (suspension="ems") are stepped by the scalar loop only.
-    if b_hi - b_lo >= SOA_MIN_MEMBERS and soa_ok and unpack(pk, "magnets").shape[2] == 0:
+    if b_hi - b_lo >= SOA_MIN_MEMBERS and soa_ok:
         _advance_soa(b_lo, b_hi, n_sub, pk)
     else:
         _advance_range(b_lo, b_hi, n_sub, pk)

@@ -325,12 +325,17 @@ def advance_range(b_lo, b_hi, n_sub, vw):  # pragma: no cover - compiled
 def magnet_coils(b, n, phi, phr, irr, rate, vw):  # pragma: no cover - compiled
     """The magnets of member ``b`` over one physics step, after its Newmark step
     (``MagnetBank.advance``): the gap deviation, gap rate and bogie acceleration of each
-    vertical magnet at the new state (``CrossingEngine.gap_signals``), then
-    :func:`magnet_update` on them. ``phi``, ``phr``, ``irr`` and ``rate``: the step's contact
-    shapes, convective rates, irregularity and its rate."""
+    vertical magnet at the new state (``CrossingEngine.gap_signals``), the coil and controller
+    over ``ems_sub`` exact sub-steps from the signals of the last state
+    (:func:`coil_substeps`), then the remainder of the magnet force that the next step adds
+    (:func:`magnet_remainder`). ``phi``, ``phr``, ``irr`` and ``rate``: the step's contact
+    shapes, convective rates, irregularity and its rate. The structure-of-arrays stage of the
+    same name reads and writes its block's table the same way."""
     u, v, a, e_map, e_nz = vw.u, vw.v, vw.a, vw.e_map, vw.e_nz
     tab, modulation = vw.magnets, vw.modulation
-    h = vw.dt / vw.ems_sub
+    k_f, r, kc, u_max, i_max, g0, floor = vw.ems
+    n_coil, use_rate = vw.ems_sub, vw.use_rate != 0
+    h = vw.dt / n_coil
     for j in range(tab.shape[2]):
         rel = 0.0
         rel_v = 0.0
@@ -343,37 +348,98 @@ def magnet_coils(b, n, phi, phr, irr, rate, vw):  # pragma: no cover - compiled
         for i in range(n):
             rel -= phi[j, i] * u[b, i]
             rel_v -= phi[j, i] * v[b, i] + phr[j, i] * u[b, i]
-        magnet_update(
-            tab, b, j, irr[j] - rel, rate[j] - rel_v, acc, rate[j], modulation[b, j], h, vw
+        dg1 = irr[j] - rel
+        gr1 = rate[j] - rel_v
+        cr1 = gr1 if use_rate else gr1 - rate[j]
+        # The table is read and written here and the coil stepped on numbers: handing arrays
+        # (or the views' tuple) to a function per magnet cost the step twice its time.
+        cur, q = coil_substeps(
+            tab[MAG_CURRENT, b, j],
+            tab[MAG_INTEGRAL, b, j],
+            tab[MAG_SIG_GAP, b, j],
+            dg1,
+            tab[MAG_SIG_RATE, b, j],
+            cr1,
+            tab[MAG_SIG_ACC, b, j],
+            acc,
+            tab[MAG_SIG_GAP_RATE, b, j],
+            gr1,
+            tab[MAG_I0, b, j] + modulation[b, j],
+            tab[MAG_GAP_GAIN, b, j],
+            tab[MAG_RATE_GAIN, b, j],
+            tab[MAG_INT_GAIN, b, j],
+            tab[MAG_ACC_GAIN, b, j],
+            h,
+            n_coil,
+            k_f,
+            r,
+            kc,
+            u_max,
+            i_max,
+            g0,
+            floor,
+        )
+        tab[MAG_CURRENT, b, j] = cur
+        tab[MAG_INTEGRAL, b, j] = q
+        tab[MAG_SIG_GAP, b, j] = dg1
+        tab[MAG_SIG_RATE, b, j] = cr1
+        tab[MAG_SIG_ACC, b, j] = acc
+        tab[MAG_SIG_GAP_RATE, b, j] = gr1
+        tab[MAG_REMAINDER, b, j] = magnet_remainder(
+            cur,
+            dg1,
+            gr1,
+            rate[j],
+            tab[MAG_KV, b, j],
+            tab[MAG_CV, b, j],
+            tab[MAG_CR, b, j],
+            tab[MAG_LOAD, b, j],
+            k_f,
+            g0,
+            floor,
         )
 
 
-@njit(cache=True, inline="always")
-def magnet_update(tab, col, j, dg1, gr1, acc, rough_rate, mod, h, vw):  # pragma: no cover
-    """Magnet ``j`` of column ``col`` of ``tab`` (rows ``MAGNET_ROWS``: the engine's table,
-    column a member, or a structure-of-arrays block's, column a lane) over one physics step
-    to the Newmark state with gap deviation ``dg1``, gap rate ``gr1``, bogie acceleration
-    ``acc`` and roughness rate ``rough_rate``, under the held current modulation ``mod`` (A):
-    the coil and controller over ``ems_sub`` exact sub-steps of ``h`` from the signals of the
-    last state, then the remainder of the magnet force that the next step adds. The formulas
-    and their order are ``MagnetBank.advance``'s, operation for operation, so that the two
-    agree to the bit on the same inputs (libm's expm1 on both)."""
-    k_f, r, kc, u_max, i_max, g0, floor = vw.ems
-    n_coil = vw.ems_sub
+# Not inlined: on numbers only, it compiles as a plain function whatever the step around it.
+@njit(cache=True)
+def coil_substeps(  # pragma: no cover - compiled
+    cur,
+    q,
+    dg0,
+    dg1,
+    cr0,
+    cr1,
+    ac0,
+    ac1,
+    gr0,
+    gr1,
+    base,
+    gap_gain,
+    rate_gain,
+    int_gain,
+    acc_gain,
+    h,
+    n_coil,
+    k_f,
+    r,
+    kc,
+    u_max,
+    i_max,
+    g0,
+    floor,
+):
+    """(current, gap integral) after ``n_coil`` exact sub-steps of ``h`` of one coil and its
+    controller, the gap deviation, controller rate, bogie acceleration and gap rate linear in
+    time from (dg0, cr0, ac0, gr0) to (dg1, cr1, ac1, gr1); ``base``: i0 plus the modulation.
+    ``MagnetBank.advance``'s formulas in its order, operation for operation, so that the two
+    agree to the bit (libm's expm1 on both)."""
     r_loop = r + kc
     two_k = 2.0 * k_f
-    cr1 = gr1 if vw.use_rate != 0 else gr1 - rough_rate
-    dg0, cr0 = tab[MAG_SIG_GAP, col, j], tab[MAG_SIG_RATE, col, j]
-    ac0, gr0 = tab[MAG_SIG_ACC, col, j], tab[MAG_SIG_GAP_RATE, col, j]
-    cur, q = tab[MAG_CURRENT, col, j], tab[MAG_INTEGRAL, col, j]
-    base = tab[MAG_I0, col, j] + mod
-    gap_gain, rate_gain = tab[MAG_GAP_GAIN, col, j], tab[MAG_RATE_GAIN, col, j]
-    int_gain, acc_gain = tab[MAG_INT_GAIN, col, j], tab[MAG_ACC_GAIN, col, j]
     for ks in range(n_coil):
         theta = (ks + 0.5) / n_coil
         dg = dg0 + theta * (dg1 - dg0)
         ctrl = cr0 + theta * (cr1 - cr0)
-        ab = ac0 + theta * (acc - ac0)
+        ab = ac0 + theta * (ac1 - ac0)
         true_rate = gr0 + theta * (gr1 - gr0)
         q_mid = q + 0.5 * h * dg
         ref = base + gap_gain * dg + rate_gain * ctrl + int_gain * q_mid
@@ -394,17 +460,18 @@ def magnet_update(tab, col, j, dg1, gr1, acc, rough_rate, mod, h, vw):  # pragma
         cur = cur + (h * (alpha - beta * cur)) * weight
         cur = min(max(cur, 0.0), i_max)
         q = q + h * dg
-    tab[MAG_CURRENT, col, j] = cur
-    tab[MAG_INTEGRAL, col, j] = q
-    tab[MAG_SIG_GAP, col, j] = dg1
-    tab[MAG_SIG_RATE, col, j] = cr1
-    tab[MAG_SIG_ACC, col, j] = acc
-    tab[MAG_SIG_GAP_RATE, col, j] = gr1
+    return cur, q
+
+
+@njit(cache=True, inline="always")
+def magnet_remainder(
+    cur, dg1, gr1, rough_rate, kv, cv, cr, load, k_f, g0, floor
+):  # pragma: no cover - compiled
+    """The magnet force k (i / g)^2 less its static load and the linear element's force at
+    the new state (N, up on the bogie): what the next Newmark step adds explicitly."""
     ratio = cur / max(g0 + dg1, floor)
-    linear = (tab[MAG_KV, col, j] * dg1 + tab[MAG_CV, col, j] * (gr1 - rough_rate)) + tab[
-        MAG_CR, col, j
-    ] * rough_rate
-    tab[MAG_REMAINDER, col, j] = (k_f * (ratio * ratio) - tab[MAG_LOAD, col, j]) - linear
+    linear = (kv * dg1 + cv * (gr1 - rough_rate)) + cr * rough_rate
+    return (k_f * (ratio * ratio) - load) - linear
 
 
 @njit(cache=True)

@@ -18,7 +18,31 @@ from collections import namedtuple
 import numpy as np
 
 from ._jit import njit
-from ._stages import NZ_A_VV_INV, NZ_MASS_DAMP, NZ_P, NZ_PT, NZ_WM
+from ._stages import (
+    MAG_ACC_GAIN,
+    MAG_CR,
+    MAG_CURRENT,
+    MAG_CV,
+    MAG_GAP_GAIN,
+    MAG_I0,
+    MAG_INT_GAIN,
+    MAG_INTEGRAL,
+    MAG_KV,
+    MAG_LOAD,
+    MAG_RATE_GAIN,
+    MAG_REMAINDER,
+    MAG_SIG_ACC,
+    MAG_SIG_GAP,
+    MAG_SIG_GAP_RATE,
+    MAG_SIG_RATE,
+    NZ_A_VV_INV,
+    NZ_MASS_DAMP,
+    NZ_P,
+    NZ_PT,
+    NZ_WM,
+    coil_substeps,
+    magnet_remainder,
+)
 
 # Ranges of at least this many members take the structure-of-arrays step: each of its lane
 # loops carries a fixed cost (numba marks no array as free of aliases, so LLVM checks their
@@ -221,7 +245,7 @@ SoaWork = namedtuple(
     "SoaWork",
     "uu vv aa y z u_new f rhs_v kp cp cr static_load lam damp_g mass_v damp_v a_vv_inv p pt wm "
     "phi phr phi_t psi psi_t wphi_t s_mat irr rate sv gy svl ctl tmp phix fa rhs_g "
-    "tn uw wt work xl sp w0 w1 src cell e_map_t wm_psi_nz s_nz",
+    "tn uw wt work xl sp w0 w1 src cell e_map_t wm_psi_nz s_nz mag",
 )
 
 
@@ -236,7 +260,9 @@ def soa_work(vw, W):  # pragma: no cover - compiled
     Psi's column j (mode j's rows) where row k of Wm is not zero; s_nz[i, j] the rows of mode i
     where (Wm Psi)[:, j] is not (an empty list: the entry is zero). Phi (and Psi) in both
     orders, rows of a primary element (npr, n, W) and rows of a mode (n, npr, W), so that each
-    sum runs over contiguous (rows, W) slices; without the convective rate Psi is Phi."""
+    sum runs over contiguous (rows, W) slices; without the convective rate Psi is Phi. The
+    magnets' table of the block, (rows, W, nm) (:data:`~maglev_env.physics.levitation.MAGNET_ROWS`;
+    nm = 0 without them), a lane's column as a member's in the engine's table."""
     npr, nv = vw.kp.shape[0], vw.mass_v.shape[0]
     n_dof = vw.u.shape[1]
     n = n_dof - nv
@@ -319,14 +345,15 @@ def soa_work(vw, W):  # pragma: no cover - compiled
         np.ascontiguousarray(vw.e_map.T),  # (nv, npr): E's column m as a row
         wm_psi_nz,
         s_nz,
+        np.zeros((vw.magnets.shape[0], W, vw.magnets.shape[2])),
     )
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def gather_block(vw, sw, b0, nl):  # pragma: no cover - compiled
     """The block of members ``b0 .. b0 + nl - 1`` into ``sw``: their clocks, speeds, state,
-    held control and member constants (of the matrices, the entries the sums read only). Lanes
-    past the last member of a short block repeat it (results not written back)."""
+    held control, magnets and member constants (of the matrices, the entries the sums read
+    only). Lanes past the last member of a short block repeat it (results not written back)."""
     t, speed, u, v, a, control = vw.t, vw.speed, vw.u, vw.v, vw.a, vw.control
     src, tn, sp, uu, vv, aa, ctl = sw.src, sw.tn, sw.sp, sw.uu, sw.vv, sw.aa, sw.ctl
     member_nz = vw.member_nz
@@ -345,6 +372,9 @@ def gather_block(vw, sw, b0, nl):  # pragma: no cover - compiled
             aa[i, lane] = a[b, i]
         for k in range(npr):
             ctl[k, lane] = control[b, k]
+        for r in range(vw.magnets.shape[0]):
+            for j in range(vw.magnets.shape[2]):
+                sw.mag[r, lane, j] = vw.magnets[r, b, j]
     _gather_lanes(sw.kp, vw.kp, b0, nl)
     _gather_lanes(sw.cp, vw.cp, b0, nl)
     _gather_lanes(sw.cr, vw.cr, b0, nl)
@@ -497,16 +527,25 @@ def wind_loads(vw, sw):  # pragma: no cover - compiled
 @njit(cache=True, error_model="numpy", inline="always")
 def external_force(vw, sw):  # pragma: no cover - compiled
     """The scalar stage's loads on the primary elements and F(t) (Eq. 10, B.1), the sums over
-    Phi and E on their non-zero rows only."""
+    Phi and E on their non-zero rows only; the magnets' remainders (from the last step) join
+    the held control of their vertical elements, as there."""
     mode_rows, mode_nrows, et_nz, aero_map = vw.mode_rows, vw.mode_nrows, vw.et_nz, vw.aero_map
     kp_b, cr_b, sl_b, irr, rate, ctl = sw.kp, sw.cr, sw.static_load, sw.irr, sw.rate, sw.ctl
     sv, svl, f, fa, phi_t, e_map_t = sw.sv, sw.svl, sw.f, sw.fa, sw.phi_t, sw.e_map_t
     npr, n, W = sw.phi.shape
     nv = aero_map.shape[0]
     use_rate = vw.use_rate != 0
+    mag = sw.mag
+    nm = mag.shape[2]
     for k in range(npr):
-        for lane in range(W):
-            sv[k, lane] = kp_b[k, lane] * irr[k, lane] + ctl[k, lane]
+        if k < nm:
+            for lane in range(W):
+                sv[k, lane] = kp_b[k, lane] * irr[k, lane] + (
+                    ctl[k, lane] + mag[MAG_REMAINDER, lane, k]
+                )
+        else:
+            for lane in range(W):
+                sv[k, lane] = kp_b[k, lane] * irr[k, lane] + ctl[k, lane]
         if use_rate:
             for lane in range(W):
                 sv[k, lane] += cr_b[k, lane] * rate[k, lane]
@@ -633,9 +672,91 @@ def newmark_step(vw, sw):  # pragma: no cover - compiled
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def magnet_coils(vw, sw):  # pragma: no cover - compiled
+    """The scalar stage's magnets after the Newmark step, lane by lane: each vertical magnet's
+    gap deviation, gap rate and bogie acceleration at the new state (the same sums in the same
+    order), ``_stages.coil_substeps`` and ``_stages.magnet_remainder`` on the block's table.
+    Scalar on purpose: the coil's sub-steps are a recurrence per magnet, and a vectorised
+    expm1 (numba's with Intel's SVML) need not be the C library's that the scalar step and
+    the numpy path call."""
+    e_map, e_nz, modulation = vw.e_map, vw.e_nz, vw.modulation
+    uu, vv, aa, phi, phr = sw.uu, sw.vv, sw.aa, sw.phi, sw.phr
+    irr, rate, src, tab = sw.irr, sw.rate, sw.src, sw.mag
+    nm = tab.shape[2]
+    if nm == 0:
+        return
+    k_f, r, kc, u_max, i_max, g0, floor = vw.ems
+    n_coil, use_rate = vw.ems_sub, vw.use_rate != 0
+    h = vw.dt / n_coil
+    n = phi.shape[1]
+    for lane in range(src.shape[0]):
+        b = src[lane]
+        for j in range(nm):
+            rel = 0.0
+            rel_v = 0.0
+            acc = 0.0
+            for ix in range(e_nz[j, 0]):
+                m = e_nz[j, 1 + ix]
+                rel += e_map[j, m] * uu[n + m, lane]
+                rel_v += e_map[j, m] * vv[n + m, lane]
+                acc += e_map[j, m] * aa[n + m, lane]
+            for i in range(n):
+                rel -= phi[j, i, lane] * uu[i, lane]
+                rel_v -= phi[j, i, lane] * vv[i, lane] + phr[j, i, lane] * uu[i, lane]
+            dg1 = irr[j, lane] - rel
+            gr1 = rate[j, lane] - rel_v
+            cr1 = gr1 if use_rate else gr1 - rate[j, lane]
+            cur, q = coil_substeps(
+                tab[MAG_CURRENT, lane, j],
+                tab[MAG_INTEGRAL, lane, j],
+                tab[MAG_SIG_GAP, lane, j],
+                dg1,
+                tab[MAG_SIG_RATE, lane, j],
+                cr1,
+                tab[MAG_SIG_ACC, lane, j],
+                acc,
+                tab[MAG_SIG_GAP_RATE, lane, j],
+                gr1,
+                tab[MAG_I0, lane, j] + modulation[b, j],
+                tab[MAG_GAP_GAIN, lane, j],
+                tab[MAG_RATE_GAIN, lane, j],
+                tab[MAG_INT_GAIN, lane, j],
+                tab[MAG_ACC_GAIN, lane, j],
+                h,
+                n_coil,
+                k_f,
+                r,
+                kc,
+                u_max,
+                i_max,
+                g0,
+                floor,
+            )
+            tab[MAG_CURRENT, lane, j] = cur
+            tab[MAG_INTEGRAL, lane, j] = q
+            tab[MAG_SIG_GAP, lane, j] = dg1
+            tab[MAG_SIG_RATE, lane, j] = cr1
+            tab[MAG_SIG_ACC, lane, j] = acc
+            tab[MAG_SIG_GAP_RATE, lane, j] = gr1
+            tab[MAG_REMAINDER, lane, j] = magnet_remainder(
+                cur,
+                dg1,
+                gr1,
+                rate[j, lane],
+                tab[MAG_KV, lane, j],
+                tab[MAG_CV, lane, j],
+                tab[MAG_CR, lane, j],
+                tab[MAG_LOAD, lane, j],
+                k_f,
+                g0,
+                floor,
+            )
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def gap_signals(vw, sw, b0, nl, n_sub):  # pragma: no cover - compiled
-    """The block's first ``nl`` lanes back: clocks, step counts (``n_sub`` more) and state,
-    the inputs at the final time and the gap signals, as the scalar stage."""
+    """The block's first ``nl`` lanes back: clocks, step counts (``n_sub`` more), state and
+    magnets, the inputs at the final time and the gap signals, as the scalar stage."""
     t, steps, u, v, a, e_map = vw.t, vw.steps, vw.u, vw.v, vw.a, vw.e_map
     out_phi, out_irr, out_rate = vw.out_phi, vw.out_irr, vw.out_rate
     out_wind, out_gap, out_gap_rate = vw.out_wind, vw.out_gap, vw.out_gap_rate
@@ -651,6 +772,9 @@ def gap_signals(vw, sw, b0, nl, n_sub):  # pragma: no cover - compiled
             u[b, i] = uu[i, lane]
             v[b, i] = vv[i, lane]
             a[b, i] = aa[i, lane]
+        for r in range(vw.magnets.shape[0]):
+            for j in range(vw.magnets.shape[2]):
+                vw.magnets[r, b, j] = sw.mag[r, lane, j]
         for k in range(npr):
             for i in range(n):
                 out_phi[b, k, i] = phi[k, i, lane]

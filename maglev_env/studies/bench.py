@@ -24,6 +24,9 @@ Method:
   ``vector_episodes_per_1k`` counts the episodes that ended per 1000 env steps of the best block.
   ``vector_vs_pendulum`` divides by the best Pendulum-v1 figure of the run (the fastest spell of
   the machine, so the ratios are not flattered).
+- ``ems_vector_steps_per_s``: the same zero-action vector figures with the EMS magnets
+  (``suspension="ems"``), ``ems_vs_linear`` each over the linear suspension's of this run (a
+  ratio within one run, which other jobs on the machine disturb less than a rate).
 - ``realtime_factor``: simulated time over the wall time of one whole ``simulate()`` call, field
   generation and static solve included (best of ``crossings`` runs).
 - ``reset_s``: mean ``env.reset()`` time of the single environment over ``resets`` new seeds
@@ -114,6 +117,8 @@ KEYS = (
     "vector_random_steps_per_s",
     "vector_vs_pendulum",
     "vector_episodes_per_1k",
+    "ems_vector_steps_per_s",
+    "ems_vs_linear",
     "realtime_factor",
     "reset_s",
     "vector_reset_s",
@@ -284,10 +289,12 @@ def _steps(env: gym.Env, actions: np.ndarray) -> int:
     return len(actions)
 
 
-def _vector_rate(num_envs: int, budget: Budget, amplitude: float = 0.0) -> tuple[float, float]:
+def _vector_rate(
+    num_envs: int, budget: Budget, amplitude: float = 0.0, suspension: str = "linear"
+) -> tuple[float, float]:
     """(environment steps per second, episodes ended per 1000 environment steps) of the
     native vector env with random actions of ``amplitude``, autoresets included."""
-    env = gym.make_vec(ENV_ID, num_envs=num_envs)
+    env = gym.make_vec(ENV_ID, num_envs=num_envs, suspension=suspension)
     rng = np.random.default_rng(2)
     try:
         env.reset(seed=0)
@@ -626,6 +633,10 @@ def run_bench(budget: Budget, quick: bool = False) -> dict[str, Any]:
         for n in RANDOM_VECTOR_SIZES:
             _progress(f"vector environment, num_envs={n}, random actions of {amplitude:g}")
             vector_random[key][str(n)], episodes[key][str(n)] = _vector_rate(n, budget, amplitude)
+    ems: dict[str, float] = {}
+    for n in VECTOR_SIZES:
+        _progress(f"vector environment, num_envs={n}, EMS magnets")
+        ems[str(n)] = _vector_rate(n, budget, suspension="ems")[0]
     ratios = {"0": {n: rate / pendulum_best for n, rate in vector.items()}}
     for key, rates in vector_random.items():
         ratios[key] = {n: rate / pendulum_best for n, rate in rates.items()}
@@ -659,6 +670,8 @@ def run_bench(budget: Budget, quick: bool = False) -> dict[str, Any]:
         "vector_random_steps_per_s": vector_random,
         "vector_vs_pendulum": ratios,
         "vector_episodes_per_1k": episodes,
+        "ems_vector_steps_per_s": ems,
+        "ems_vs_linear": {n: rate / vector[n] for n, rate in ems.items()},
         "realtime_factor": realtime,
         "reset_s": reset,
         "vector_reset_s": vector_reset,
@@ -710,6 +723,13 @@ def format_table(data: dict[str, Any]) -> str:
                     f"{episodes[key][n]:.2f} episodes per 1k steps)",
                 )
             )
+    for n, rate in data["ems_vector_steps_per_s"].items():
+        lines.append(
+            row(
+                f"vector env, num_envs={n}, EMS magnets",
+                f"{rate:,.0f} env steps/s ({data['ems_vs_linear'][n]:.3f} x linear)",
+            )
+        )
     lines += [
         row("passive crossing (simulate)", f"{data['realtime_factor']:.1f} x realtime"),
         row("reset, single env", f"{data['reset_s'] * 1e3:.2f} ms"),

@@ -12,6 +12,7 @@ import pytest
 from maglev_env.physics import _kernel
 from maglev_env.physics import _stages as st
 from maglev_env.physics.engine import CrossingEngine, kernel_available
+from maglev_env.physics.levitation import MAGNET_ROWS
 from maglev_env.physics.simulate import Crossing, Scenario, SimulationConfig
 
 needs_numba = pytest.mark.skipif(not kernel_available(), reason="numba is not installed")
@@ -43,19 +44,20 @@ def test_magnet_stage_equals_numpy_magnets_to_the_bit(
 ) -> None:
     # A short crossing on the numpy path (members at 140 and 100 km/h in strong wind, random
     # current modulations): at each physics step the signals MagnetBank.advance receives are
-    # handed to the compiled stage (_stages.magnet_update) on its own copy of the table, which
-    # must stay equal to the numpy bank's to the bit, currents, integrals and remainders.
+    # handed to the compiled stage's arithmetic on its own copy of the table, which must stay
+    # equal to the numpy bank's to the bit: currents, integrals, remainders and signals.
     cfg = SimulationConfig(suspension="ems", include_irregularity_rate=include_rate)
     engine = CrossingEngine(cfg, on_bridge, batch_size=2)
     for i, (v, load) in enumerate([(140.0, 1.0), (100.0, 0.0)]):
         engine.reset_member(i, v, wind, load, np.random.default_rng(7 + i))
     bank = engine.magnets
     assert bank is not None
-    packed = engine._kernel_packed()
-    views = _kernel.physics_views(packed.arguments(engine, np.zeros(packed.scratch_size)))
     table = bank.table.copy()
-    views = views._replace(magnets=table)
-    h = engine.dt / cfg.ems.coil_substeps
+    rows = {name: k for k, name in enumerate(MAGNET_ROWS)}
+    constants = engine._ems_constants()  # k, R, K_c, u_max, i_max, g0, gap floor
+    k_f, g0, floor = constants[0], constants[5], constants[6]
+    n_coil = cfg.ems.coil_substeps
+    h = engine.dt / n_coil
     numpy_advance = bank.advance
     steps = [0]
     seen: list[np.ndarray] = []
@@ -64,10 +66,41 @@ def test_magnet_stage_equals_numpy_magnets_to_the_bit(
         gap: np.ndarray, rate: np.ndarray, rough: np.ndarray, acc: np.ndarray, mod: np.ndarray
     ) -> None:
         numpy_advance(gap, rate, rough, acc, mod)
+        # The compiled stage's arithmetic (_stages.coil_substeps, _stages.magnet_remainder)
+        # on the table's entries, as _stages.magnet_coils reads and writes them.
+        t = {name: table[k] for name, k in rows.items()}
+        ctrl = rate if include_rate else rate - rough
         for b in range(engine.batch):
             for j in range(bank.n_magnets):
-                signals = (gap[b, j], rate[b, j], acc[b, j], rough[b, j], mod[b, j])
-                st.magnet_update(table, b, j, *signals, h, views)
+                cur, q = st.coil_substeps(
+                    *(t[name][b, j] for name in ("current", "integral", "signal_gap")),
+                    gap[b, j],
+                    t["signal_rate"][b, j],
+                    ctrl[b, j],
+                    t["signal_acc"][b, j],
+                    acc[b, j],
+                    t["signal_gap_rate"][b, j],
+                    rate[b, j],
+                    t["i0"][b, j] + mod[b, j],
+                    *(t[name][b, j] for name in ("gap_gain", "rate_gain", "int_gain")),
+                    t["acc_gain"][b, j],
+                    h,
+                    n_coil,
+                    *constants,
+                )
+                t["current"][b, j], t["integral"][b, j] = cur, q
+                t["remainder"][b, j] = st.magnet_remainder(
+                    cur,
+                    gap[b, j],
+                    rate[b, j],
+                    rough[b, j],
+                    *(t[name][b, j] for name in ("kv", "cv", "cr", "load")),
+                    k_f,
+                    g0,
+                    floor,
+                )
+        for name, signal in zip(MAGNET_ROWS[-4:], (gap, ctrl, acc, rate), strict=True):
+            t[name][...] = signal
         np.testing.assert_array_equal(table, bank.table, err_msg=f"step {steps[0]}")
         steps[0] += 1
         seen.append(bank.current.copy())
@@ -196,8 +229,8 @@ def _step_packed(engine: CrossingEngine, step, control, modulation, *lead) -> np
 @pytest.mark.parametrize("batch", [9, _kernel.SOA_MIN_MEMBERS + 3])
 def test_compiled_forms_with_the_magnets_agree_to_the_bit(batch: int) -> None:
     # Serial against parallel chunks (9 members), and a batch large enough for the
-    # structure-of-arrays step, which leaves the magnets to the scalar loop: the dispatch
-    # (control_step) against the scalar loop itself (control_step_scalar).
+    # structure-of-arrays step: the dispatch (control_step) against the scalar loop itself
+    # (control_step_scalar).
     engines = _engines(EMS, True, batch)
     rng = np.random.default_rng(1)
     for _ in range(100):
@@ -217,3 +250,48 @@ def test_compiled_forms_with_the_magnets_agree_to_the_bit(batch: int) -> None:
     assert engines[0].magnets is not None and engines[1].magnets is not None
     np.testing.assert_array_equal(engines[1].magnets.table, engines[0].magnets.table)
     assert np.ptp(engines[0].magnets.current) > 1.0
+
+
+@needs_numba
+@pytest.mark.parametrize(
+    ("on_bridge", "kwargs"),
+    [
+        (True, {}),
+        (True, {"include_irregularity_rate": True, "include_convective_rate": True}),
+        (False, {"include_irregularity_rate": True}),
+    ],
+    ids=["bridge", "bridge-rates", "ground"],
+)
+def test_structure_of_arrays_step_with_the_magnets_equals_scalar_step_to_the_bit(
+    on_bridge: bool, kwargs: dict
+) -> None:
+    # As the linear test (test_kernel.py): more than one block of SOA_BLOCK lanes, the last
+    # one short; members at other speeds, winds (to 25 m/s, where some lose levitation) and
+    # payloads, so that each lane has its own gains, currents and saturations; random current
+    # modulations. The magnets' table, state, outputs and gap signals to the bit.
+    b = _kernel.SOA_BLOCK + 5
+    assert b > _kernel.SOA_BLOCK and b % _kernel.SOA_BLOCK
+    cfg = SimulationConfig(suspension="ems", **kwargs)
+    engines = [CrossingEngine(cfg, on_bridge, batch_size=b) for _ in range(2)]
+    for engine in engines:
+        for i in range(b):
+            v, u, load = 60.0 + 2.0 * (i % 37), 0.7 * (i % 37), (i % 5) / 4
+            engine.reset_member(i, v, u, load, np.random.default_rng(100 + i))
+    rng = np.random.default_rng(2)
+    for _ in range(400):  # 4 s: the fast members reach the deck
+        control = rng.uniform(-5e3, 5e3, (b, 12))
+        control[:, :6] = 0.0
+        modulation = rng.uniform(-3.0, 3.0, (b, 6))
+        ref = _step_packed(engines[0], _kernel.control_step_scalar, control, modulation)
+        out = _step_packed(engines[1], _kernel.control_step, control, modulation)
+        np.testing.assert_array_equal(out, ref)  # outputs and gap signals
+    scalar, soa = engines
+    for name in ("u", "v", "a"):
+        np.testing.assert_array_equal(getattr(soa.state, name), getattr(scalar.state, name))
+    np.testing.assert_array_equal(soa.t, scalar.t)
+    np.testing.assert_array_equal(soa.steps, scalar.steps)
+    assert scalar.magnets is not None and soa.magnets is not None
+    np.testing.assert_array_equal(soa.magnets.table, scalar.magnets.table)
+    current = scalar.magnets.current
+    assert np.ptp(current) > 5.0
+    assert (current == cfg.ems.magnet.current_limit_a).any()  # some lost levitation

@@ -56,6 +56,11 @@ def test_quick_json_keys_and_figures(quick_run: tuple[int, str]) -> None:
         assert _positive(data[key]), key
     assert set(data["vector_steps_per_s"]) == {"1", "16", "64", "256"}
     assert all(_positive(v) for v in data["vector_steps_per_s"].values())
+    ems = data["ems_vector_steps_per_s"]
+    assert set(ems) == {"1", "16", "64", "256"} and all(_positive(v) for v in ems.values())
+    assert data["ems_vs_linear"] == pytest.approx(
+        {n: r / data["vector_steps_per_s"][n] for n, r in ems.items()}
+    )
     amplitudes = {"0.3", "1"}
     for key in ("single_random_steps_per_s", "single_random_pendulum_steps_per_s"):
         assert set(data[key]) == amplitudes and all(_positive(v) for v in data[key].values())
@@ -107,6 +112,7 @@ def test_table_shows_every_figure(quick_run: tuple[int, str]) -> None:
     assert "Pendulum-v1" in table and "num_envs=256" in table and "48 bridge modes" in table
     assert "num_envs=256, random actions 1 " in table and "single env, random actions 0.3" in table
     assert "reset, vector of 64, per member" in table
+    assert "num_envs=256, EMS magnets" in table
     assert "PPO" in table
     data.update(ppo_fps=None, ppo_env_fraction=None)
     assert "skipped" in bench.format_table(data)

@@ -136,9 +136,10 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     | +12 | on the bridge | flag | {0, 1} |
     | +13 | progress along the route | - | [0, 1] |
     | +14.. | previous action | - | [-1, 1] |
-    | (last 6) | coil currents of magnets 1-6; with ``suspension="ems"`` | / 10 (A) | [0, 40] (A) |
+    | (last 6) | coil currents of magnets 1-6 (``suspension="ems"``) | / 10 (A) | [0, limit] (A) |
 
-    The bounds of the space are the scaled measuring ranges; a channel saturates at its range
+    The bounds of the space are the scaled measuring ranges (the coil currents: 0 to the
+    chopper's current limit, 60 A by default); a channel saturates at its range
     as a real sensor does (the gap sensor reads 0 to twice the nominal gap).
     ``observation="full"``: the 11 vehicle displacements (/ 0.01 m or rad) and velocities
     (/ 0.1), the bridge modal coordinates and rates scaled to metres at the largest shape

@@ -368,11 +368,29 @@ def design_gap_controller(
             corner R / (2 pi L0).
         integral_time_s: T_I = k_v / k_I (s).
     """
-    lin = linearise_magnet(params, load_n)
+    return design_for_linearisation(
+        linearise_magnet(params, load_n),
+        stiffness_n_m,
+        damping_n_s_m,
+        current_loop_bandwidth_hz,
+        integral_time_s,
+    )
+
+
+def design_for_linearisation(
+    lin: MagnetLinearisation,
+    stiffness_n_m: float,
+    damping_n_s_m: float,
+    current_loop_bandwidth_hz: float = DEFAULT_CURRENT_LOOP_BANDWIDTH_HZ,
+    integral_time_s: float = DEFAULT_INTEGRAL_TIME_S,
+) -> GapController:
+    """:func:`design_gap_controller`'s rules on a linearised magnet (k_i, k_g, k_e, L0, R at
+    the operating gap): also the differential loop of a pair of guidance magnets
+    (:mod:`maglev_env.physics.guidance`), whose linearisation has the same form."""
     k_v = _finite_positive("stiffness_n_m", stiffness_n_m)
     c_v = _finite_non_negative("damping_n_s_m", damping_n_s_m)
     bandwidth = _finite_positive("current_loop_bandwidth_hz", current_loop_bandwidth_hz)
-    corner = params.resistance_ohm / (2.0 * math.pi * lin.inductance_h)
+    corner = lin.resistance_ohm / (2.0 * math.pi * lin.inductance_h)
     _check(
         corner < bandwidth <= 1.0e5,
         "current_loop_bandwidth_hz",
@@ -397,8 +415,8 @@ def design_gap_controller(
         rate_gain_a_s_m=rate_gain,
         acceleration_gain_a_s2_m=c_v * tau / k_i,
         integral_gain_a_m_s=k_v / (t_i * k_i),
-        current_loop_gain_v_a=r_loop - params.resistance_ohm,
-        nominal_gap_m=params.nominal_gap_m,
+        current_loop_gain_v_a=r_loop - lin.resistance_ohm,
+        nominal_gap_m=lin.gap_m,
     )
 
 
@@ -419,10 +437,17 @@ def _linear_loop(
 ) -> tuple[MagnetLinearisation, FloatArray, FloatArray, FloatArray]:
     """(linearisation, di_ref / dg, di / dg, s) of the loop for a gap change dg = -z_b (bogie
     port, the accelerometer reads s^2 z_b) or dg = z_r (rail port, it reads nothing)."""
-    _check(port in ("bogie", "rail"), "port", "'bogie' or 'rail'", port)
     lin = linearise_magnet(params, load_n, controller.nominal_gap_m)
+    return (lin, *_loop(lin, controller, frequency_hz, port))
+
+
+def _loop(
+    lin: MagnetLinearisation, controller: GapController, frequency_hz: ArrayLike, port: Port
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`_linear_loop` on a linearisation: (di_ref / dg, di / dg, s)."""
+    _check(port in ("bogie", "rail"), "port", "'bogie' or 'rail'", port)
     s = 2j * math.pi * np.asarray(frequency_hz, dtype=float)
-    r_loop = params.resistance_ohm + controller.current_loop_gain_v_a
+    r_loop = lin.resistance_ohm + controller.current_loop_gain_v_a
     reference = (
         controller.gap_gain_a_m
         + controller.rate_gain_a_s_m * s
@@ -431,7 +456,7 @@ def _linear_loop(
     )
     # Coil and inner loop: L0 s di = R' (di_ref - di) + k_e s dg.
     current = (r_loop * reference + lin.emf_gain_v_s_m * s) / (lin.inductance_h * s + r_loop)
-    return lin, reference, current, s
+    return reference, current, s
 
 
 def closed_loop_dynamic_stiffness(
@@ -450,7 +475,19 @@ def closed_loop_dynamic_stiffness(
     The receptance is the reciprocal. Computed from the controller's gains and the magnet's
     linearisation (formula in :func:`design_gap_controller`), not from the design rules.
     """
-    lin, _, current, _ = _linear_loop(params, controller, load_n, frequency_hz, port)
+    lin = linearise_magnet(params, load_n, controller.nominal_gap_m)
+    return linearised_dynamic_stiffness(lin, controller, frequency_hz, port)
+
+
+def linearised_dynamic_stiffness(
+    lin: MagnetLinearisation,
+    controller: GapController,
+    frequency_hz: ArrayLike,
+    port: Port = "bogie",
+) -> FloatArray:
+    """:func:`closed_loop_dynamic_stiffness` of a linearised magnet (N/m, complex): k_i di / dg
+    - k_g, with di / dg from the controller's gains, the coil and the inner loop."""
+    _, current, _ = _loop(lin, controller, frequency_hz, port)
     return lin.current_gain_n_a * current - lin.gap_stiffness_n_m  # type: ignore[no-any-return]
 
 
@@ -507,8 +544,23 @@ def receptance_match(
 ) -> ReceptanceMatch:
     """Compare the linearised loop with k_v + j omega c_v; default band 0.1-20 Hz (400 points,
     logarithmic)."""
+    lin = linearise_magnet(params, load_n, controller.nominal_gap_m)
+    return linearised_receptance_match(
+        lin, controller, stiffness_n_m, damping_n_s_m, frequency_hz, port
+    )
+
+
+def linearised_receptance_match(
+    lin: MagnetLinearisation,
+    controller: GapController,
+    stiffness_n_m: float,
+    damping_n_s_m: float,
+    frequency_hz: ArrayLike | None = None,
+    port: Port = "bogie",
+) -> ReceptanceMatch:
+    """:func:`receptance_match` of a linearised magnet (default band 0.1-20 Hz)."""
     f = np.geomspace(0.1, 20.0, 400) if frequency_hz is None else np.asarray(frequency_hz, float)
-    ratio = closed_loop_dynamic_stiffness(params, controller, load_n, f, port) / (
+    ratio = linearised_dynamic_stiffness(lin, controller, f, port) / (
         spring_dashpot_stiffness(stiffness_n_m, damping_n_s_m, f)
     )
     return ReceptanceMatch(

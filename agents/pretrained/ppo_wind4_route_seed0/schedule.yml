@@ -33,11 +33,45 @@ experts:
 - name: light
   anchor_ms: 1.5
   route: ground
-  path: experts/light
+  path: experts/light_c1
+  candidates:
+  - seed: 0
+    path: experts/light_c0
+    return: -17.61294289519088
+    wk_reduction_pct: 61.25171322628548
+    band_exits: 0
+  - seed: 1000
+    path: experts/light_c1
+    return: -14.398771682982293
+    wk_reduction_pct: 66.29500832557709
+    band_exits: 0
+  - seed: 2000
+    path: experts/light_c2
+    return: -18.311459086258374
+    wk_reduction_pct: 59.91308066530479
+    band_exits: 0
+  validation_crossings: 12
 - name: moderate
   anchor_ms: 5.0
   route: ground
-  path: experts/moderate
+  path: experts/moderate_c1
+  candidates:
+  - seed: 0
+    path: experts/moderate_c0
+    return: -28.7816955324309
+    wk_reduction_pct: 53.10194613152972
+    band_exits: 0
+  - seed: 1000
+    path: experts/moderate_c1
+    return: -23.17737538040925
+    wk_reduction_pct: 59.8368902180983
+    band_exits: 0
+  - seed: 2000
+    path: experts/moderate_c2
+    return: -27.412581859176722
+    wk_reduction_pct: 52.69790943435444
+    band_exits: 0
+  validation_crossings: 12
 - name: strong
   anchor_ms: 18.0
   route: ground
@@ -54,7 +88,7 @@ command_line:
   n_envs: null
   threads: 1
   jobs: 2
-wall_time_s: 1265.1615537710022
+wall_time_s: 1338.1529027840006
 plan_file: agents/schedules/wind4_route.yml
 plan:
   algo: ppo
@@ -80,6 +114,7 @@ plan:
         speed_kmh: 100.0
         wind_speed: 0.0
   - name: light
+    candidates: 3
     anchor_ms: 1.5
     route: ground
     set:
@@ -97,6 +132,7 @@ plan:
         - 6.0
       n_eval_episodes: 4
   - name: moderate
+    candidates: 3
     anchor_ms: 5.0
     route: ground
     set:

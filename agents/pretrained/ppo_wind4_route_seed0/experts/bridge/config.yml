@@ -35,6 +35,7 @@ base: lqg-scheduled
 residual_scale: 0.3
 shield: null
 balance_wind_bin_ms: null
+twin_baseline: false
 hyperparams:
   policy: MlpPolicy
   n_steps: 64
@@ -76,8 +77,7 @@ set:
     - 14.0
   n_eval_episodes: 12
 threads: 1
-command: train.py --schedule agents/schedules/wind4_route.yml --seed 0 --out runs/wind4_route_res_seed0
-  --no-progress
+command: train.py --schedule agents/schedules/wind4_route.yml --no-progress
 versions:
   python: 3.11.7
   maglev_env: 0.1.0

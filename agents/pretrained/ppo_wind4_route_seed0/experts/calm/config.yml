@@ -34,6 +34,7 @@ shield:
   - 0.9
   tau_s: 0.5
 balance_wind_bin_ms: null
+twin_baseline: false
 hyperparams:
   policy: MlpPolicy
   n_steps: 64
@@ -65,8 +66,7 @@ set:
     speed_kmh: 100.0
     wind_speed: 0.0
 threads: 1
-command: train.py --schedule agents/schedules/wind4_route.yml --seed 0 --out runs/wind4_route_res_seed0
-  --no-progress
+command: train.py --schedule agents/schedules/wind4_route.yml --no-progress
 versions:
   python: 3.11.7
   maglev_env: 0.1.0

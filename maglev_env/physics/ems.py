@@ -244,17 +244,24 @@ def linearise_magnet(
 ) -> MagnetLinearisation:
     """Partial derivatives of F = k (i/g)^2 and of the coil equation at the static point."""
     gap = params.nominal_gap_m if gap_m is None else _finite_positive("gap_m", gap_m)
-    i0 = static_current(params, load_n, gap)
-    l0 = float(inductance(params, gap))
+    return linearisation_at(params, float(load_n), static_current(params, load_n, gap), gap)
+
+
+def linearisation_at(
+    params: EMSParams, force_n: float, current_a: float, gap_m: float
+) -> MagnetLinearisation:
+    """The form k (i/g)^2 linearised where it carries ``force_n`` at ``current_a`` and
+    ``gap_m``: k_i = 2 F / i, k_g = 2 F / g, k_e = i L(g) / g (the coil's motional e.m.f.)."""
+    l0 = float(inductance(params, gap_m))
     return MagnetLinearisation(
-        static_force_n=float(load_n),
-        gap_m=gap,
-        static_current_a=i0,
-        current_gain_n_a=2.0 * load_n / i0,
-        gap_stiffness_n_m=2.0 * load_n / gap,
+        static_force_n=force_n,
+        gap_m=gap_m,
+        static_current_a=current_a,
+        current_gain_n_a=2.0 * force_n / current_a,
+        gap_stiffness_n_m=2.0 * force_n / gap_m,
         inductance_h=l0,
         resistance_ohm=params.resistance_ohm,
-        emf_gain_v_s_m=i0 * l0 / gap,
+        emf_gain_v_s_m=current_a * l0 / gap_m,
     )
 
 

@@ -49,7 +49,7 @@ from .ems import (
     Port,
     ReceptanceMatch,
     design_for_linearisation,
-    inductance,
+    linearisation_at,
     linearised_dynamic_stiffness,
     linearised_receptance_match,
 )
@@ -149,18 +149,8 @@ def linearise_guidance(params: GuidanceParams) -> MagnetLinearisation:
     (module docstring): the form of a levitation magnet's linearisation with the static force
     2 F_b at the current i_b, so K_i = 4 F_b / i_b, K_g = 4 F_b / g0, k_e = i_b L0 / g0."""
     magnet = params.magnet
-    g0, i_b = magnet.nominal_gap_m, params.bias_current_a
-    l0 = float(inductance(magnet, g0))
-    pair_force = 2.0 * params.bias_force_n
-    return MagnetLinearisation(
-        static_force_n=pair_force,
-        gap_m=g0,
-        static_current_a=i_b,
-        current_gain_n_a=2.0 * pair_force / i_b,
-        gap_stiffness_n_m=2.0 * pair_force / g0,
-        inductance_h=l0,
-        resistance_ohm=magnet.resistance_ohm,
-        emf_gain_v_s_m=i_b * l0 / g0,
+    return linearisation_at(
+        magnet, 2.0 * params.bias_force_n, params.bias_current_a, magnet.nominal_gap_m
     )
 
 

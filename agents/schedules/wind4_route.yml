@@ -6,8 +6,8 @@
 # PPO policy on the LQG scheduled on the measured speed and the estimated wind (base
 # lqg-scheduled, residual_scale 0.3), with the on-board deck observer's channels, trained there
 # over winds of 0-14 m/s without a shield (the LQG shield's band would hold the scheduled LQG
-# below the gaps it uses at 120-140 km/h). The light and moderate ground experts train three
-# candidates each (seeds S, S + 1000, S + 2000) and keep the one with the best return on 12
+# below the gaps it uses at 120-140 km/h). The light, moderate and strong ground experts train
+# three candidates each (seeds S, S + 1000, S + 2000) and keep the one with the best return on 12
 # validation crossings of their own training ranges (agents/candidates.py). Fast expert settings
 # (agents/hyperparams/ppo_expert_fast.yml), 3M steps per expert. Chosen on the development grid
 # (docs/learning.md, "Route schedules", "Seeds, selection and the bridge expert" and
@@ -46,6 +46,7 @@ experts:
       eval_env_kwargs: {observation: estimate, speed_kmh: [60.0, 140.0], wind_speed: [5.0, 14.0]}
       n_eval_episodes: 4
   - name: strong
+    candidates: 3
     anchor_ms: 18.0
     route: ground
     set:

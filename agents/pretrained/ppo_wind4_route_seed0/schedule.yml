@@ -75,7 +75,24 @@ experts:
 - name: strong
   anchor_ms: 18.0
   route: ground
-  path: experts/strong
+  path: experts/strong_c1
+  candidates:
+  - seed: 0
+    path: experts/strong_c0
+    return: -103.90500799746967
+    wk_reduction_pct: 27.639620153986158
+    band_exits: 0
+  - seed: 1000
+    path: experts/strong_c1
+    return: -78.75578875702148
+    wk_reduction_pct: 51.10896320534391
+    band_exits: 0
+  - seed: 2000
+    path: experts/strong_c2
+    return: -83.2357660967083
+    wk_reduction_pct: 47.35398273304153
+    band_exits: 0
+  validation_crossings: 12
 - name: bridge
   anchor_ms: 0.0
   route: bridge
@@ -88,7 +105,7 @@ command_line:
   n_envs: null
   threads: 1
   jobs: 2
-wall_time_s: 1338.1529027840006
+wall_time_s: 1193.7358488620011
 plan_file: agents/schedules/wind4_route.yml
 plan:
   algo: ppo
@@ -150,6 +167,7 @@ plan:
         - 14.0
       n_eval_episodes: 4
   - name: strong
+    candidates: 3
     anchor_ms: 18.0
     route: ground
     set:

@@ -1,6 +1,6 @@
 algo: ppo
 env_id: MaglevGround-v1
-seed: 0
+seed: 1000
 n_envs: 64
 total_timesteps: 3000000
 env_kwargs:
@@ -75,7 +75,7 @@ set:
     - 25.0
   n_eval_episodes: 4
 threads: 1
-command: train.py --schedule agents/schedules/wind4_route.yml --no-progress
+command: train.py --schedule agents/schedules/wind4_route.yml --seed 0
 versions:
   python: 3.11.7
   maglev_env: 0.1.0

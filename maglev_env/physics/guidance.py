@@ -1,7 +1,8 @@
 """The EMS guidance (lateral) magnets and their gap controller, designed so that the loop,
-linearised at the centred position, is the paper's lateral primary element k_h + c_h s (numpy;
-the magnet model of :mod:`maglev_env.physics.ems`, not yet coupled to the vehicle and the
-bridge: docs/ems.md, "The guidance magnets").
+linearised at the centred position, is the paper's lateral primary element k_h + c_h s above
+a low frequency set by the integral time (numpy; the magnet model of
+:mod:`maglev_env.physics.ems`, not yet coupled to the vehicle and the bridge: docs/ems.md,
+"The guidance magnets").
 
 Per bogie, a pair of guidance magnets faces the two sides of the guideway's guide rails, the
 left one pulling the bogie to the left (+y), the right one to the right, each an
@@ -42,7 +43,6 @@ from numpy.typing import ArrayLike
 from ..arrays import FloatArray
 from .ems import (
     DEFAULT_CURRENT_LOOP_BANDWIDTH_HZ,
-    DEFAULT_INTEGRAL_TIME_S,
     EMSParams,
     GapController,
     MagnetLinearisation,
@@ -60,7 +60,7 @@ GUIDANCE_MAGNET = EMSParams(
     pole_area_m2=0.06,
     resistance_ohm=4.0,
     voltage_limit_v=400.0,
-    current_limit_a=30.0,
+    current_limit_a=45.0,
     nominal_gap_m=0.010,
 )
 """One guidance magnet of a UTM-01 bogie (chosen, no public source gives the vehicle's; the
@@ -80,8 +80,13 @@ class GuidanceParams:
         magnet: each magnet of the pair (:class:`~maglev_env.physics.ems.EMSParams`). Default
             :data:`GUIDANCE_MAGNET`: the levitation magnet's winding (400 turns, 4 ohm, 400 V)
             on half its pole area, 0.06 m^2 (one pole, e.g. 1.2 m x 50 mm), at the levitation
-            magnets' 10 mm nominal gap; current limit 30 A = 2 i_b, the top of the
-            differential range (0.75 T at g0). Chosen, not sourced.
+            magnets' 10 mm nominal gap. Current limit 45 A, by the sizing rule that the pulling
+            magnet alone carries the largest lateral force of the envelope's crossings (the
+            linear element's force plus the integral term's, 60-140 km/h, 0-25 m/s of wind,
+            seeds 0-3) at its opening gap: 43.0 A, rounded up (5 % margin); the differential
+            range 2 i_b = 30 A alone falls short from 25 m/s (docs/ems.md, "The guidance gap
+            and the low-frequency stiffness"). 1.13 T at g0, 0.75 T at 1.5 g0, where the
+            pulling magnet needs it. Chosen, not sourced.
         bias_current_a: i_b, the bias current of both coils (A), in (0, i_max / 2] so that the
             differential range abs(delta) <= i_b fits under the current limit. 15 A: bias flux
             density B_b = mu0 N i_b / (2 g0) = 0.38 T, a quarter of the iron's saturation
@@ -92,10 +97,24 @@ class GuidanceParams:
             bridge; docs/ems.md, "The guidance magnets"), with 50 % margin; the negative
             stiffness K_g = 4 F_b / g0 = 2.7 MN/m is then 3.6 k_h (the levitation magnet's is
             3.5 k_v).
+        integral_time_s: T_I = k_h / k_I, the integral time of the guidance controller (s), in
+            (0, 10000]: its integral term makes the loop k_h + c_h s + k_I / s (the paper's
+            element plus a static stiffness it does not have), so that the loop holds the mean
+            side force of the wind at the centred position instead of deflecting the soft
+            lateral element (the 2.30 Hz sway) by it, which the paper's model does (8-18 mm
+            at 20-30 m/s, against a 10 mm guidance gap). 60 s, the levitation magnets' value:
+            the loop matches Table 2's lateral element within 2 % and 3 degrees from
+            1 / (2 pi T_I tan 3 deg) = 0.051 Hz up. Measured on the envelope's crossings
+            with the loop started at its own equilibrium (docs/ems.md), 60 s keeps the largest
+            lateral deviation at 6.9 mm at 25 m/s (8.6 mm at 30 m/s) against the linear
+            model's 17.8 mm (22.7 mm); a faster integral buys little (6.2 mm at 5 s, 5.6 mm at
+            2 s), since what is left is the element's own dynamic response, and departs from
+            the paper's element up to 0.6 Hz and 1.5 Hz.
     """
 
     magnet: EMSParams = GUIDANCE_MAGNET
     bias_current_a: float = 15.0
+    integral_time_s: float = 60.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.magnet, EMSParams):
@@ -107,6 +126,12 @@ class GuidanceParams:
             raise ValueError(
                 f"bias_current_a must be a finite number in (0, {0.5 * limit:g}] A (half the "
                 f"magnet's current_limit_a), got {value!r}"
+            )
+        t_i = self.integral_time_s
+        ok = is_number(t_i) and math.isfinite(float(t_i))
+        if not (ok and 0.0 < float(t_i) <= 1.0e4):
+            raise ValueError(
+                f"integral_time_s must be a finite number in (0, 10000] s, got {t_i!r}"
             )
 
     @property
@@ -159,7 +184,7 @@ def design_guidance_controller(
     stiffness_n_m: float,
     damping_n_s_m: float,
     current_loop_bandwidth_hz: float = DEFAULT_CURRENT_LOOP_BANDWIDTH_HZ,
-    integral_time_s: float = DEFAULT_INTEGRAL_TIME_S,
+    integral_time_s: float | None = None,
 ) -> GapController:
     """The guidance pair's gap controller, whose linearised loop is k_h + c_h s (the rules of
     :func:`~maglev_env.physics.ems.design_gap_controller` on :func:`linearise_guidance`): P,
@@ -172,15 +197,24 @@ def design_guidance_controller(
             and its damping (Table 2's lateral primary element).
         current_loop_bandwidth_hz: the inner current loop's bandwidth (Hz), 400 Hz as the
             levitation magnets'.
-        integral_time_s: T_I = k_h / k_I (s), 60 s as theirs.
+        integral_time_s: T_I = k_h / k_I (s); None: ``params.integral_time_s``.
     """
     return design_for_linearisation(
         linearise_guidance(params),
         stiffness_n_m,
         damping_n_s_m,
         current_loop_bandwidth_hz,
-        integral_time_s,
+        params.integral_time_s if integral_time_s is None else integral_time_s,
     )
+
+
+def integral_match_frequency_hz(integral_time_s: float, phase_tolerance_deg: float = 3.0) -> float:
+    """The frequency above which the integral term's phase lag of the loop behind the paper's
+    element stays within ``phase_tolerance_deg`` (Hz): K / K_ref = 1 + 1 / (j omega T_I) to
+    first order in c_h / k_h and tau' (docs/ems.md), whose phase is
+    atan(1 / (omega T_I)), so f = 1 / (2 pi T_I tan(tolerance)). Its magnitude,
+    sqrt(1 + 1 / (omega T_I)^2), departs by less than 0.2 % there."""
+    return 1.0 / (2.0 * math.pi * integral_time_s * math.tan(math.radians(phase_tolerance_deg)))
 
 
 def guidance_dynamic_stiffness(

@@ -1,7 +1,8 @@
 """The guidance (lateral) magnet pair of :mod:`maglev_env.physics.guidance` against closed
 forms: the force and its linearisation, the differential pair's linearity at the centre, the
 open-loop instability, and the designed loop against the paper's lateral element k_h + c_h s
-over 0.1-20 Hz (the tolerance of the levitation magnets, docs/ems.md)."""
+over 0.1-20 Hz (the tolerance of the levitation magnets, docs/ems.md), and above the integral
+term's corner for faster integral times."""
 
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from maglev_env.physics.guidance import (
     guidance_dynamic_stiffness,
     guidance_force,
     guidance_receptance_match,
+    integral_match_frequency_hz,
     linearise_guidance,
 )
 from maglev_env.physics.params import VehicleParams
@@ -174,9 +176,77 @@ def test_closed_loop_with_a_bogie_is_stable() -> None:
 
 
 def test_bias_current_is_checked() -> None:
-    for bad in (0.0, -1.0, 15.0001, float("nan"), True, "15"):
+    for bad in (0.0, -1.0, 22.5001, float("nan"), True, "15"):
         with pytest.raises(ValueError, match="bias_current_a"):
             GuidanceParams(bias_current_a=bad)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="magnet"):
         GuidanceParams(magnet=None)  # type: ignore[arg-type]
     assert GuidanceParams(EMSParams(current_limit_a=60.0), 30.0).bias_current_a == 30.0
+
+
+def test_integral_time_is_checked_and_reaches_the_controller() -> None:
+    assert P.integral_time_s == 60.0
+    for bad in (0.0, -5.0, 1.0e4 + 1.0, float("inf"), float("nan"), True, "60"):
+        with pytest.raises(ValueError, match="integral_time_s"):
+            GuidanceParams(integral_time_s=bad)  # type: ignore[arg-type]
+    # k_I = K_i I = k_h / T_I (the design rule), from the pair's own integral time unless the
+    # call names another.
+    lin = linearise_guidance(P)
+    fast = GuidanceParams(integral_time_s=5.0)
+    c = design_guidance_controller(fast, K_H, C_H)
+    assert lin.current_gain_n_a * c.integral_gain_a_m_s == pytest.approx(K_H / 5.0, rel=1e-12)
+    named = design_guidance_controller(fast, K_H, C_H, integral_time_s=60.0)
+    default = design_guidance_controller(P, K_H, C_H)
+    assert named.integral_gain_a_m_s == default.integral_gain_a_m_s
+    # Only the integral gain depends on T_I.
+    assert (c.gap_gain_a_m, c.rate_gain_a_s_m, c.acceleration_gain_a_s2_m) == (
+        default.gap_gain_a_m,
+        default.rate_gain_a_s_m,
+        default.acceleration_gain_a_s2_m,
+    )
+
+
+def test_integral_match_frequency_closed_form() -> None:
+    # atan(1 / (omega T_I)) = 3 degrees at omega T_I = 1 / tan(3 deg) = 19.08.
+    f = integral_match_frequency_hz(60.0)
+    assert 2.0 * math.pi * f * 60.0 == pytest.approx(1.0 / math.tan(math.radians(3.0)))
+    assert f == pytest.approx(0.0506, abs=1e-4)
+    assert integral_match_frequency_hz(5.0) == pytest.approx(12.0 * f)
+
+
+@pytest.mark.parametrize("integral_time_s", [60.0, 10.0, 5.0])
+@pytest.mark.parametrize("port", ["bogie", "rail"])
+def test_the_match_holds_above_the_integral_corner_and_fails_below(
+    integral_time_s: float, port: str
+) -> None:
+    # The integral term departs from the paper's element below 1 / (2 pi T_I tan 3 deg): the
+    # tolerance holds from just above it to 20 Hz and fails a tenth below it, so the integral time
+    # sets the lowest frequency of the match (docs/ems.md). 2 % above it for the terms of
+    # first order in c_h / k_h and tau' the closed form leaves out.
+    params = GuidanceParams(integral_time_s=integral_time_s)
+    c = design_guidance_controller(params, K_H, C_H)
+    f_i = integral_match_frequency_hz(integral_time_s)
+    above = guidance_receptance_match(
+        params,
+        c,
+        K_H,
+        C_H,
+        np.geomspace(1.02 * f_i, 20.0, 400),
+        port=port,  # type: ignore[arg-type]
+    )
+    assert above.worst_magnitude < MAGNITUDE_TOL
+    assert above.worst_phase_deg < PHASE_TOL_DEG
+    below = guidance_receptance_match(
+        params,
+        c,
+        K_H,
+        C_H,
+        np.array([0.9 * f_i]),
+        port=port,  # type: ignore[arg-type]
+    )
+    assert below.worst_phase_deg > PHASE_TOL_DEG
+    # The lag is the integral term's: the closed form 1 + 1 / (s T_I (1 + s c_h / k_h)) of
+    # K / K_ref (the inner loop's tau' aside) at that frequency, within 0.05 degrees.
+    s = 2j * math.pi * 0.9 * f_i
+    ratio = 1.0 + 1.0 / (s * integral_time_s * (1.0 + s * C_H / K_H))
+    assert below.phase_error_deg[0] == pytest.approx(math.degrees(np.angle(ratio)), abs=0.05)

@@ -164,9 +164,17 @@ class CrossingEngine:
         # The vertical magnets' coil and controller states with suspension="ems"
         # (maglev_env.physics.levitation), None for the paper's linear elements.
         self.magnets: MagnetBank | None = None
+        # The guidance magnet pairs, one per lateral element, with suspension="ems" and
+        # ems.guidance_magnets (numpy path only).
+        self.guidance = cfg.suspension == "ems" and cfg.ems.guidance_magnets
         if cfg.suspension == "ems":
             self.magnets = MagnetBank(
-                cfg.ems, b, self.n_contacts, cfg.dt_s, cfg.include_irregularity_rate
+                cfg.ems,
+                b,
+                self.n_contacts,
+                cfg.dt_s,
+                cfg.include_irregularity_rate,
+                n_guidance=self.n_contacts if self.guidance else 0,
             )
         # What the compiled step reads without the magnets: a bank of none.
         self._no_magnets = MagnetBank(cfg.ems, b, 0, cfg.dt_s)
@@ -175,7 +183,7 @@ class CrossingEngine:
         self._start: tuple | None = None  # see _start_inputs
         # The compiled substep loop when numba is installed (MAGLEV_ENV_NO_NUMBA=1 disables);
         # numba itself is imported on the first compiled step.
-        self.use_kernel = kernel_available()
+        self.use_kernel = kernel_available() and not self.guidance
         self._packed: Packed | None = None  # the compiled step's constants (_kernel_packed)
         # Fields of the member reset last (for inspection), built when asked for.
         self._last_profile: tuple[FloatArray, FloatArray] | RoughnessProfile | None = None
@@ -301,6 +309,9 @@ class CrossingEngine:
         # the member's constants and, through the convective rate, the speed.
         start = ("start", None if phi_rate is None else speed)
         u0 = self.system.static_displacement(phi, force[0], i, phi_rate, reuse=start)
+        held = None
+        if self.guidance:
+            u0, held = self._centred_equilibrium(inp, u0, i, phi_rate, start)
         self.state.u[i] = u0
         self.state.v[i] = 0.0
         self.state.a[i] = 0.0
@@ -308,6 +319,11 @@ class CrossingEngine:
         if self.magnets is not None:
             sysm, nc = self.system, self.n_contacts
             gap, rate = self.gap_signals(inp, members)
+            if held is not None:
+                zero = np.zeros(nc)
+                self.magnets.reset_guidance(
+                    i, sysm.kp[i, nc:], sysm.cp[i, nc:], held, gap[0, nc:], rate[0, nc:], zero
+                )
             self.magnets.reset_member(
                 i,
                 sysm.static_load[i, :nc],
@@ -319,6 +335,41 @@ class CrossingEngine:
                 inp["irregularity_rate"][0, :nc],
                 np.zeros(nc),  # at rest: the bogies' acceleration is zero
             )
+
+    def _centred_equilibrium(
+        self,
+        inp: dict[str, FloatArray],
+        u0: FloatArray,
+        i: int,
+        phi_rate: FloatArray | None,
+        reuse: tuple,
+    ) -> tuple[FloatArray, FloatArray]:
+        """The static equilibrium of member ``i`` with the guidance pairs' loops: their integral
+        terms give the loop a static stiffness the paper's lateral element lacks
+        (:mod:`maglev_env.physics.guidance`), so it holds the mean side force at zero lateral
+        deviation, the state a vehicle reaches that has run in the wind before the crossing
+        (docs/ems.md). From the linear equilibrium ``u0`` (K u0 = F): the lateral forces h
+        on the primary elements (the held force, +y on the bogies) that bring every lateral
+        deviation to zero, from K x_j = G^T e_j, the deviations' response to a unit force on
+        lateral element j (K's factors reused); the least-norm h where elements share a
+        deviation (the two magnets of a bogie pair on the two rails). Returns (u, h)."""
+        sysm, nc, n = self.system, self.n_contacts, self.system.n_bridge
+        phi = inp["phi"][0]
+        lateral = slice(nc, 2 * nc)
+
+        def deviation(x: FloatArray) -> FloatArray:
+            # Lateral rows of gap_signals: guideway minus magnet (no lateral roughness).
+            return -sysm.relative(x[None], inp["phi"])[0, lateral]
+
+        unit = np.empty((nc, sysm.n_dof))
+        for j in range(nc):
+            f = np.zeros(sysm.n_dof)
+            f[:n] = -phi[nc + j]
+            f[n:] = sysm.E[nc + j]
+            unit[j] = sysm.static_displacement(phi, f, i, phi_rate, reuse=reuse)
+        response = np.stack([deviation(x) for x in unit], axis=1)  # (nc, nc)
+        held = np.asarray(np.linalg.lstsq(response, -deviation(u0), rcond=None)[0], dtype=float)
+        return u0 + held @ unit, held
 
     def _bridge_wind_maps(
         self, wind_speed: float
@@ -540,6 +591,8 @@ class CrossingEngine:
             if control is not None:
                 total += control
             total[:, : self.n_contacts] += magnets.remainder
+            if self.guidance:
+                total[:, self.n_contacts :] += magnets.lateral_remainder
             control = total
         elif current_modulation is not None:
             raise ValueError('current_modulation needs suspension="ems"')
@@ -551,12 +604,26 @@ class CrossingEngine:
             nc, n = self.n_contacts, self.system.n_bridge
             gap, rate = self.gap_signals(inp)
             bogie_acc = self.state.a[:, n:] @ self.system.E[:nc].T
+            rough_rate = inp["irregularity_rate"][:, :nc]
+            if not self.guidance:
+                magnets.advance(
+                    gap[:, :nc], rate[:, :nc], rough_rate, bogie_acc, current_modulation
+                )
+                return
+            # The guidance pairs' magnets in their own gaps' coordinates (levitation
+            # MAGNET_ROWS): the left one at d, d', a_y, the right one at -d, -d', -a_y.
+            d, d_rate = gap[:, nc:], rate[:, nc:]
+            lateral_acc = self.state.a[:, n:] @ self.system.E[nc:].T
+            zero = np.zeros_like(d)
+            modulation = None
+            if current_modulation is not None:
+                modulation = np.concatenate([current_modulation, zero, zero], axis=1)
             magnets.advance(
-                gap[:, :nc],
-                rate[:, :nc],
-                inp["irregularity_rate"][:, :nc],
-                bogie_acc,
-                current_modulation,
+                np.concatenate([gap[:, :nc], d, -d], axis=1),
+                np.concatenate([rate[:, :nc], d_rate, -d_rate], axis=1),
+                np.concatenate([rough_rate, zero, zero], axis=1),
+                np.concatenate([bogie_acc, lateral_acc, -lateral_acc], axis=1),
+                modulation,
             )
 
     def step_many(
@@ -584,6 +651,11 @@ class CrossingEngine:
             return inp
         if not _kernel.AVAILABLE:
             raise RuntimeError("the compiled kernel needs numba: pip install 'maglev_env[fast]'")
+        if self.guidance:
+            raise ValueError(
+                "the compiled step does not carry the guidance magnets "
+                "(ems.guidance_magnets): use the numpy path (use_kernel=False)"
+            )
         if self.magnets is None and current_modulation is not None:
             raise ValueError('current_modulation needs suspension="ems"')
         packed = self._kernel_packed()
@@ -680,6 +752,8 @@ class CrossingEngine:
         """
         if self.batch != 1:
             raise ValueError("run_recorded needs a one-member engine")
+        if self.guidance:
+            raise ValueError("the compiled step does not carry the guidance magnets")
         packed = _kernel.RECORDED.pack(self, self.kernel_constants(), {"n_rec": n_steps})
         scratch = np.zeros(packed.scratch_size)  # zero control forces
         rec = packed.outputs()

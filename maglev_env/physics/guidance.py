@@ -80,23 +80,23 @@ class GuidanceParams:
         magnet: each magnet of the pair (:class:`~maglev_env.physics.ems.EMSParams`). Default
             :data:`GUIDANCE_MAGNET`: the levitation magnet's winding (400 turns, 4 ohm, 400 V)
             on half its pole area, 0.06 m^2 (one pole, e.g. 1.2 m x 50 mm), at the levitation
-            magnets' 10 mm nominal gap. Current limit 45 A, by the sizing rule that the pulling
-            magnet alone carries the largest lateral force of the envelope's crossings (the
-            linear element's force plus the integral term's, 60-140 km/h, 0-25 m/s of wind,
-            seeds 0-3) at its opening gap: 43.0 A, rounded up (5 % margin); the differential
-            range 2 i_b = 30 A alone falls short from 25 m/s (docs/ems.md, "The guidance gap
-            and the low-frequency stiffness"). 1.13 T at g0, 0.75 T at 1.5 g0, where the
-            pulling magnet needs it. Chosen, not sourced.
+            magnets' 10 mm nominal gap; current limit 45 A = 2 i_b, the top of the
+            differential range (1.13 T at g0, 0.75 T at 1.5 g0). Chosen, not sourced.
         bias_current_a: i_b, the bias current of both coils (A), in (0, i_max / 2] so that the
-            differential range abs(delta) <= i_b fits under the current limit. 15 A: bias flux
-            density B_b = mu0 N i_b / (2 g0) = 0.38 T, a quarter of the iron's saturation
-            (about 1.5 T), so that the whole differential range (2 i_b, 0.75 T) stays below
-            it down to half the gap; bias force F_b = 6.8 kN per magnet, so that the pair's
-            linear range 4 F_b = 27.1 kN covers the largest force of the linear lateral
-            element in the task's crossings, 18.0 kN (loaded, 140 km/h, 30 m/s of wind on the
-            bridge; docs/ems.md, "The guidance magnets"), with 50 % margin; the negative
-            stiffness K_g = 4 F_b / g0 = 2.7 MN/m is then 3.6 k_h (the levitation magnet's is
-            3.5 k_v).
+            differential range abs(delta) <= i_b fits under the current limit. 22.5 A, by the
+            rule that the differential range covers the controller's differential current
+            over the envelope's crossings (60-140 km/h, 0-25 m/s of wind), the mean side
+            force the integral term holds included: past it the weaker coil is cut off, and
+            the pulling magnet alone, at i = i_b + delta_0 + P d and gap g0 + d, has the
+            static stiffness (2 k i / g^2) (P g0 - i_b - delta_0) / g, positive only while the
+            held force K_i delta_0 is below k_h g0 (7.46 kN, the paper's element's force at a
+            deviation of the whole gap), whatever the bias. The held force reaches 8.5 kN per
+            element at 25 m/s, and a 15 A bias lost guidance there (ground, 140 km/h, 25 m/s,
+            seed 0; docs/ems.md). Bias flux density B_b = mu0 N i_b / (2 g0) = 0.57 T, bias
+            force F_b = 15.3 kN per magnet, the pair's linear range 4 F_b = 61.1 kN against
+            the linear lateral element's largest force in the task's crossings, 18.0 kN
+            (loaded, 140 km/h, 30 m/s of wind on the bridge); the negative stiffness
+            K_g = 4 F_b / g0 = 6.1 MN/m is 8.2 k_h.
         integral_time_s: T_I = k_h / k_I, the integral time of the guidance controller (s), in
             (0, 10000]: its integral term makes the loop k_h + c_h s + k_I / s (the paper's
             element plus a static stiffness it does not have), so that the loop holds the mean
@@ -113,7 +113,7 @@ class GuidanceParams:
     """
 
     magnet: EMSParams = GUIDANCE_MAGNET
-    bias_current_a: float = 15.0
+    bias_current_a: float = 22.5
     integral_time_s: float = 60.0
 
     def __post_init__(self) -> None:
@@ -206,6 +206,23 @@ def design_guidance_controller(
         current_loop_bandwidth_hz,
         params.integral_time_s if integral_time_s is None else integral_time_s,
     )
+
+
+def single_magnet_stiffness(
+    params: GuidanceParams, controller: GapController, held_force_n: float, deviation_m: float
+) -> float:
+    """The static stiffness of a pair whose weaker coil is cut off (N/m): the pulling magnet
+    alone, its current the controller's static reference i = i_b + delta_0 + P d (delta_0 =
+    F_held / K_i from the integral term) at the gap g = g0 + d, F = k (i / g)^2, so that
+    dF/dd = (2 k i / g^2) (P - i / g) = (2 k i / g^2) (P g0 - i_b - delta_0) / g: of the sign
+    of k_h g0 - F_held (P g0 - i_b = k_h g0 / K_i by the design rules), whatever d and the
+    bias."""
+    magnet = params.magnet
+    k, g0 = magnet.force_constant_n_m2_a2, magnet.nominal_gap_m
+    delta0 = held_force_n / linearise_guidance(params).current_gain_n_a
+    current = params.bias_current_a + delta0 + controller.gap_gain_a_m * deviation_m
+    gap = g0 + deviation_m
+    return 2.0 * k * current / gap**2 * (controller.gap_gain_a_m - current / gap)
 
 
 def integral_match_frequency_hz(integral_time_s: float, phase_tolerance_deg: float = 3.0) -> float:

@@ -98,9 +98,10 @@ class SimulationConfig:
             spring and dashpot per bogie (Table 2's k_v, c_v); or ``"ems"``, the magnets of
             ``ems``, each with its coil, chopper and gap controller (:mod:`maglev_env.physics.
             levitation`, on the numpy and the compiled path; docs/ems.md). The guidance
-            (lateral) elements stay linear in both. With ``include_irregularity_rate`` False
-            the gap controller's rate term, like the paper's dashpot, leaves out the roughness
-            rate.
+            (lateral) elements stay linear in both, unless ``ems.guidance_magnets`` makes
+            them the guidance magnet pairs (the numpy path only). With
+            ``include_irregularity_rate`` False the gap controller's rate term, like the
+            paper's dashpot, leaves out the roughness rate.
         ems: the magnets, their controller's design and integration (used with
             ``suspension="ems"``); the magnet's nominal gap must be the vehicle's.
         min_steps_per_period: accuracy guard for dt (Newmark period error (w dt)^2/12: 3.3 % at

@@ -21,6 +21,7 @@ from maglev_env.physics.guidance import (
     guidance_receptance_match,
     integral_match_frequency_hz,
     linearise_guidance,
+    single_magnet_stiffness,
 )
 from maglev_env.physics.params import VehicleParams
 
@@ -96,7 +97,7 @@ def test_the_pair_alone_is_unstable_with_the_closed_form_pole() -> None:
         v += acc * dt
         y += v * dt
     assert y == pytest.approx(1e-7 * math.cosh(pole * 0.1), rel=2e-3)
-    assert pole == pytest.approx(41.8, abs=0.1)  # 1/s
+    assert pole == pytest.approx(62.8, abs=0.1)  # 1/s
 
 
 @pytest.mark.parametrize("port", ["bogie", "rail"])
@@ -250,3 +251,28 @@ def test_the_match_holds_above_the_integral_corner_and_fails_below(
     s = 2j * math.pi * 0.9 * f_i
     ratio = 1.0 + 1.0 / (s * integral_time_s * (1.0 + s * C_H / K_H))
     assert below.phase_error_deg[0] == pytest.approx(math.degrees(np.angle(ratio)), abs=0.05)
+
+
+@pytest.mark.parametrize("bias_current_a", [15.0, 22.5])
+def test_the_pulling_magnet_alone_loses_its_stiffness_above_k_h_g0(bias_current_a: float) -> None:
+    # With the weaker coil cut off, the pulling magnet alone at i = i_b + delta_0 + P d and gap
+    # g0 + d: dF/dd from the nonlinear force (central difference) against the closed form,
+    # positive below a held force of k_h g0 and negative above it, at any deviation and bias.
+    params = GuidanceParams(bias_current_a=bias_current_a)
+    c = design_guidance_controller(params, K_H, C_H)
+    k_i = linearise_guidance(params).current_gain_n_a
+    g0 = params.magnet.nominal_gap_m
+    assert c.gap_gain_a_m * g0 - bias_current_a == pytest.approx(K_H * g0 / k_i, rel=1e-12)
+    h = 1e-7
+    for held in (0.9 * K_H * g0, 1.1 * K_H * g0):
+        delta0 = held / k_i
+        for d in (0.002, 0.005):
+
+            def force(dev: float, delta0: float = delta0) -> float:
+                current = bias_current_a + delta0 + c.gap_gain_a_m * dev
+                return float(guidance_force(params, current, 0.0, dev))
+
+            numeric = (force(d + h) - force(d - h)) / (2 * h)
+            closed = single_magnet_stiffness(params, c, held, d)
+            assert closed == pytest.approx(numeric, rel=1e-5)
+            assert (closed > 0.0) == (held < K_H * g0)

@@ -424,7 +424,10 @@ class SuspensionTask:
         discarded by the caller, which resets them.
         """
         engine = self.engine
-        if self.use_kernel and engine.use_kernel and self.config.sensor_noise_std == 0.0:
+        # The compiled task step maps the actions and observes the currents of the vertical
+        # magnets only: with guidance pairs the task steps here (its physics still compiled).
+        compiled = self.use_kernel and engine.use_kernel and not engine.guidance
+        if compiled and self.config.sensor_noise_std == 0.0:
             return self._band_rule(*self._step_kernel(action))
         n = engine.system.n_bridge
         action = np.clip(action, -1.0, 1.0)

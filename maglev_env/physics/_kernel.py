@@ -144,6 +144,9 @@ PHYSICS = Layout(
         # The magnets (suspension="ems"; engine.kernel_constants): k, R, K_c, u_max, i_max, g0
         # and the force's gap floor (st.EMS_CONSTANTS).
         Field("ems", CONSTS, (len(st.EMS_CONSTANTS),)),
+        # The same for the guidance magnets (EMSSuspensionParams.guidance_magnets: the columns
+        # of ``magnets`` after the vertical ones, levitation.MAGNET_ROWS).
+        Field("ems_guidance", CONSTS, (len(st.EMS_CONSTANTS),)),
         # Per-member constants of the CoupledSystem (Schur / Woodbury factors).
         Field("kp", MEMBERS, ("npr", "b"), source="system.soa.kp"),
         Field("cp", MEMBERS, ("npr", "b"), source="system.soa.cp"),
@@ -274,6 +277,7 @@ def physics_views(pk):  # pragma: no cover - compiled
         unpack(pk, "aero_map"),
         unpack(pk, "e_map"),
         unpack(pk, "ems"),
+        unpack(pk, "ems_guidance"),
         unpack(pk, "kp"),
         unpack(pk, "cp"),
         unpack(pk, "cr"),
@@ -384,7 +388,9 @@ def _advance(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
     """Members ``b_lo .. b_hi - 1``: :func:`_advance_soa` where it applies and the range has
     SOA_MIN_MEMBERS or more, else :func:`_advance_range` (the same results)."""
     n = unpack(pk, "u").shape[1] - unpack(pk, "mass_v").shape[0]
-    soa_ok = _soa_applies(n, unpack(pk, "kp").shape[0], n_sub)
+    npr = unpack(pk, "kp").shape[0]
+    # The guidance magnets (columns of the table past the vertical ones) take the scalar loop.
+    soa_ok = _soa_applies(n, npr, n_sub) and 2 * unpack(pk, "magnets").shape[2] <= npr
     if b_hi - b_lo >= SOA_MIN_MEMBERS and soa_ok:
         _advance_soa(b_lo, b_hi, n_sub, pk)
     else:

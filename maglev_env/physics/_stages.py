@@ -94,6 +94,10 @@ def advance_range(b_lo, b_hi, n_sub, vw):  # pragma: no cover - compiled
     n_dof = u.shape[1]
     npr = kp.shape[0]
     nc = npr // 2
+    # The vertical magnets' columns of the table, then two per guidance pair (levitation.
+    # MAGNET_ROWS): the left magnet of lateral element nc + p at column nc + p, the right one
+    # ng further.
+    ng = (nm - nc) // 2 if nm > nc else 0
     nv = mass_v.shape[1]
     n = n_dof - nv
     n_grid = table.shape[0] if n > 0 else 0
@@ -168,8 +172,11 @@ def advance_range(b_lo, b_hi, n_sub, vw):  # pragma: no cover - compiled
             # the sign of an exact zero). Phi's zeros stay in: skipping them by index list
             # measured slower in this scalar loop.
             for k in range(npr):
-                if k < nm:  # the magnet's remainder (explicit, from the last step) joins it
+                if k < nm and k < nc:  # the magnet's remainder (explicit, from the last step)
                     sv[k] = kp[k, b] * irr[k] + (control[b, k] + magnets[MAG_REMAINDER, b, k])
+                elif ng > 0 and k >= nc:  # the guidance pair's: its left magnet's less its right
+                    pair = magnets[MAG_REMAINDER, b, k] - magnets[MAG_REMAINDER, b, k + ng]
+                    sv[k] = kp[k, b] * irr[k] + (control[b, k] + pair)
                 else:
                     sv[k] = kp[k, b] * irr[k] + control[b, k]
                 if use_rate:
@@ -328,76 +335,92 @@ def magnet_coils(b, n, phi, phr, irr, rate, vw):  # pragma: no cover - compiled
     vertical magnet at the new state (``CrossingEngine.gap_signals``), the coil and controller
     over ``ems_sub`` exact sub-steps from the signals of the last state
     (:func:`coil_substeps`), then the remainder of the magnet force that the next step adds
-    (:func:`magnet_remainder`). ``phi``, ``phr``, ``irr`` and ``rate``: the step's contact
-    shapes, convective rates, irregularity and its rate. The structure-of-arrays stage of the
-    same name reads and writes its block's table the same way."""
+    (:func:`magnet_remainder`); with guidance pairs (the table's columns past the vertical
+    magnets) the same for their two magnets, each in its own gap's coordinates (the left one
+    at the lateral deviation d, its rate and the bogie's lateral acceleration, the right one
+    at their negatives) with the guidance magnets' constants. ``phi``, ``phr``, ``irr`` and
+    ``rate``: the step's contact shapes, convective rates, irregularity and its rate. The
+    structure-of-arrays stage of the same name reads and writes its block's table the same
+    way (the vertical magnets)."""
     u, v, a, e_map, e_nz = vw.u, vw.v, vw.a, vw.e_map, vw.e_nz
     tab, modulation = vw.magnets, vw.modulation
-    k_f, r, kc, u_max, i_max, g0, floor = vw.ems
     n_coil, use_rate = vw.ems_sub, vw.use_rate != 0
     h = vw.dt / n_coil
-    for j in range(tab.shape[2]):
+    nc = e_map.shape[0] // 2
+    nm = tab.shape[2]
+    ng = (nm - nc) // 2 if nm > nc else 0
+    # Vertical magnets j < nm - 2 ng on rows j; guidance pair p on lateral row nc + p, its
+    # magnets at columns nc + p and nc + ng + p.
+    for row in range(nm - ng):
+        k_f, r, kc, u_max, i_max, g0, floor = vw.ems if row < nc else vw.ems_guidance
         rel = 0.0
         rel_v = 0.0
         acc = 0.0
-        for ix in range(e_nz[j, 0]):
-            m = e_nz[j, 1 + ix]
-            rel += e_map[j, m] * u[b, n + m]
-            rel_v += e_map[j, m] * v[b, n + m]
-            acc += e_map[j, m] * a[b, n + m]
+        for ix in range(e_nz[row, 0]):
+            m = e_nz[row, 1 + ix]
+            rel += e_map[row, m] * u[b, n + m]
+            rel_v += e_map[row, m] * v[b, n + m]
+            acc += e_map[row, m] * a[b, n + m]
         for i in range(n):
-            rel -= phi[j, i] * u[b, i]
-            rel_v -= phi[j, i] * v[b, i] + phr[j, i] * u[b, i]
-        dg1 = irr[j] - rel
-        gr1 = rate[j] - rel_v
-        cr1 = gr1 if use_rate else gr1 - rate[j]
-        # The table is read and written here and the coil stepped on numbers: handing arrays
-        # (or the views' tuple) to a function per magnet cost the step twice its time.
-        cur, q = coil_substeps(
-            tab[MAG_CURRENT, b, j],
-            tab[MAG_INTEGRAL, b, j],
-            tab[MAG_SIG_GAP, b, j],
-            dg1,
-            tab[MAG_SIG_RATE, b, j],
-            cr1,
-            tab[MAG_SIG_ACC, b, j],
-            acc,
-            tab[MAG_SIG_GAP_RATE, b, j],
-            gr1,
-            tab[MAG_I0, b, j] + modulation[b, j],
-            tab[MAG_GAP_GAIN, b, j],
-            tab[MAG_RATE_GAIN, b, j],
-            tab[MAG_INT_GAIN, b, j],
-            tab[MAG_ACC_GAIN, b, j],
-            h,
-            n_coil,
-            k_f,
-            r,
-            kc,
-            u_max,
-            i_max,
-            g0,
-            floor,
-        )
-        tab[MAG_CURRENT, b, j] = cur
-        tab[MAG_INTEGRAL, b, j] = q
-        tab[MAG_SIG_GAP, b, j] = dg1
-        tab[MAG_SIG_RATE, b, j] = cr1
-        tab[MAG_SIG_ACC, b, j] = acc
-        tab[MAG_SIG_GAP_RATE, b, j] = gr1
-        tab[MAG_REMAINDER, b, j] = magnet_remainder(
-            cur,
-            dg1,
-            gr1,
-            rate[j],
-            tab[MAG_KV, b, j],
-            tab[MAG_CV, b, j],
-            tab[MAG_CR, b, j],
-            tab[MAG_LOAD, b, j],
-            k_f,
-            g0,
-            floor,
-        )
+            rel -= phi[row, i] * u[b, i]
+            rel_v -= phi[row, i] * v[b, i] + phr[row, i] * u[b, i]
+        dg1 = irr[row] - rel
+        gr1 = rate[row] - rel_v
+        cr1 = gr1 if use_rate else gr1 - rate[row]
+        rough = rate[row]
+        sides = 1 if row < nc else 2
+        for side in range(sides):
+            j = row if side == 0 else row + ng
+            if side == 1:  # the right guidance magnet: its gap closes as the left one opens
+                dg1, cr1, acc, gr1 = -dg1, -cr1, -acc, -gr1
+            # The table is read and written here and the coil stepped on numbers: handing
+            # arrays (or the views' tuple) to a function per magnet cost the step twice its
+            # time.
+            cur, q = coil_substeps(
+                tab[MAG_CURRENT, b, j],
+                tab[MAG_INTEGRAL, b, j],
+                tab[MAG_SIG_GAP, b, j],
+                dg1,
+                tab[MAG_SIG_RATE, b, j],
+                cr1,
+                tab[MAG_SIG_ACC, b, j],
+                acc,
+                tab[MAG_SIG_GAP_RATE, b, j],
+                gr1,
+                tab[MAG_I0, b, j] + modulation[b, j],
+                tab[MAG_GAP_GAIN, b, j],
+                tab[MAG_RATE_GAIN, b, j],
+                tab[MAG_INT_GAIN, b, j],
+                tab[MAG_ACC_GAIN, b, j],
+                h,
+                n_coil,
+                k_f,
+                r,
+                kc,
+                u_max,
+                i_max,
+                g0,
+                floor,
+            )
+            tab[MAG_CURRENT, b, j] = cur
+            tab[MAG_INTEGRAL, b, j] = q
+            tab[MAG_SIG_GAP, b, j] = dg1
+            tab[MAG_SIG_RATE, b, j] = cr1
+            tab[MAG_SIG_ACC, b, j] = acc
+            tab[MAG_SIG_GAP_RATE, b, j] = gr1
+            tab[MAG_REMAINDER, b, j] = magnet_remainder(
+                cur,
+                dg1,
+                gr1,
+                rough,
+                tab[MAG_KV, b, j],
+                tab[MAG_CV, b, j],
+                tab[MAG_CR, b, j],
+                tab[MAG_LOAD, b, j],
+                k_f,
+                g0,
+                floor,
+            )
 
 
 # Not inlined: on numbers only, it compiles as a plain function whatever the step around it.

@@ -165,7 +165,7 @@ class CrossingEngine:
         # (maglev_env.physics.levitation), None for the paper's linear elements.
         self.magnets: MagnetBank | None = None
         # The guidance magnet pairs, one per lateral element, with suspension="ems" and
-        # ems.guidance_magnets (numpy path only).
+        # ems.guidance_magnets (the numpy path and the compiled scalar stages).
         self.guidance = cfg.suspension == "ems" and cfg.ems.guidance_magnets
         if cfg.suspension == "ems":
             self.magnets = MagnetBank(
@@ -183,7 +183,7 @@ class CrossingEngine:
         self._start: tuple | None = None  # see _start_inputs
         # The compiled substep loop when numba is installed (MAGLEV_ENV_NO_NUMBA=1 disables);
         # numba itself is imported on the first compiled step.
-        self.use_kernel = kernel_available() and not self.guidance
+        self.use_kernel = kernel_available()
         self._packed: Packed | None = None  # the compiled step's constants (_kernel_packed)
         # Fields of the member reset last (for inspection), built when asked for.
         self._last_profile: tuple[FloatArray, FloatArray] | RoughnessProfile | None = None
@@ -651,18 +651,15 @@ class CrossingEngine:
             return inp
         if not _kernel.AVAILABLE:
             raise RuntimeError("the compiled kernel needs numba: pip install 'maglev_env[fast]'")
-        if self.guidance:
-            raise ValueError(
-                "the compiled step does not carry the guidance magnets "
-                "(ems.guidance_magnets): use the numpy path (use_kernel=False)"
-            )
         if self.magnets is None and current_modulation is not None:
             raise ValueError('current_modulation needs suspension="ems"')
         packed = self._kernel_packed()
         scratch = np.empty(packed.scratch_size)
         packed.view(scratch, "control")[...] = 0.0 if control is None else control
         modulation = packed.view(scratch, "modulation")
-        modulation[...] = 0.0 if current_modulation is None else current_modulation
+        modulation[...] = 0.0  # the guidance magnets' columns (none acts on them yet)
+        if current_modulation is not None:
+            modulation[:, : self.n_contacts] = current_modulation
         args = packed.arguments(self, scratch)
         chunks = _kernel.chunks_for(self.batch)
         if chunks > 1:
@@ -721,6 +718,7 @@ class CrossingEngine:
             "e_map": sysm.E,
             "ems_sub": self.config.ems.coil_substeps,
             "ems": self._ems_constants(),
+            "ems_guidance": self._guidance_constants(),
         }
 
     def _ems_constants(self) -> list[float]:
@@ -730,6 +728,20 @@ class CrossingEngine:
             magnet.force_constant_n_m2_a2,
             magnet.resistance_ohm,
             bank.loop_gain_v_a,
+            magnet.voltage_limit_v,
+            magnet.current_limit_a,
+            magnet.nominal_gap_m,
+            self.config.ems.force_gap_floor_m,
+        ]
+
+    def _guidance_constants(self) -> list[float]:
+        """The guidance magnets' constants of the compiled step (``_stages.EMS_CONSTANTS``),
+        read only with their columns in the magnets' table."""
+        bank, magnet = self.kernel_magnets, self.config.ems.guidance.magnet
+        return [
+            magnet.force_constant_n_m2_a2,
+            magnet.resistance_ohm,
+            bank.guidance_loop_gain_v_a,
             magnet.voltage_limit_v,
             magnet.current_limit_a,
             magnet.nominal_gap_m,
@@ -747,20 +759,20 @@ class CrossingEngine:
         """Passive steps of a one-member engine with the compiled kernel, recording each step.
 
         Returns ``u``, ``v``, ``a`` (n_steps, n_dof), ``gap``, ``irregularity`` (n_steps, 2nc),
-        ``wind_u`` (n_steps,) and ``current`` (n_steps, nc; nc = 0 without the magnets) after
-        steps 1 .. n_steps.
+        ``wind_u`` (n_steps,) and ``current`` (n_steps, nc; nc = 0 without the magnets: the
+        vertical magnets') after steps 1 .. n_steps.
         """
         if self.batch != 1:
             raise ValueError("run_recorded needs a one-member engine")
-        if self.guidance:
-            raise ValueError("the compiled step does not carry the guidance magnets")
         packed = _kernel.RECORDED.pack(self, self.kernel_constants(), {"n_rec": n_steps})
         scratch = np.zeros(packed.scratch_size)  # zero control forces
         rec = packed.outputs()
         _kernel.run_recorded(n_steps, *packed.arguments(self, scratch), *rec.values())
         names = {"u": "rec_u", "v": "rec_v", "a": "rec_a", "gap": "rec_gap"}
         names.update(irregularity="rec_irr", wind_u="rec_wind", current="rec_current")
-        return {key: rec[name] for key, name in names.items()}
+        out = {key: rec[name] for key, name in names.items()}
+        out["current"] = out["current"][:, : self.kernel_magnets.n_magnets]
+        return out
 
     def gap_signals(
         self, inp: dict[str, FloatArray], members: IndexArray | None = None

@@ -1,6 +1,8 @@
 """The EMS magnets of :mod:`maglev_env.physics.ems` as the vertical primary suspension of the
-coupled vehicle / bridge system (``SimulationConfig.suspension = "ems"``): the numpy path,
-which the compiled step (``_stages.magnet_coils``) follows in the same order of operations.
+coupled vehicle / bridge system (``SimulationConfig.suspension = "ems"``), and with
+``EMSSuspensionParams.guidance_magnets`` the guidance pairs of :mod:`maglev_env.physics.
+guidance` as the lateral one: the numpy path, which the compiled step
+(``_stages.magnet_coils``) follows in the same order of operations.
 
 States per vertical magnet j: the coil current i_j and the gap controller's integral state
 q_j = int(g_j - g0) dt. Force on bogie j (up; the reaction presses the guideway down):
@@ -69,9 +71,10 @@ class EMSSuspensionParams:
             ``guidance_magnets``.
         guidance_magnets: the lateral primary element as the guidance magnet pairs of
             ``guidance`` (True), each pair with its two coils and its gap controller designed
-            on Table 2's k_h, c_h, or the paper's spring and dashpot (False, default). The
-            numpy path only: the compiled step refuses them (docs/ems.md, "The guidance
-            magnets in the coupled simulation").
+            on Table 2's k_h, c_h, or the paper's spring and dashpot (False, default). On the
+            numpy path and the compiled scalar stages (the structure-of-arrays step gives way
+            to the scalar loop with them; docs/ems.md, "The guidance magnets in the coupled
+            simulation").
     """
 
     magnet: EMSParams = UTM01_EMS

@@ -99,7 +99,7 @@ class SimulationConfig:
             ``ems``, each with its coil, chopper and gap controller (:mod:`maglev_env.physics.
             levitation`, on the numpy and the compiled path; docs/ems.md). The guidance
             (lateral) elements stay linear in both, unless ``ems.guidance_magnets`` makes
-            them the guidance magnet pairs (the numpy path only). With
+            them the guidance magnet pairs (both paths). With
             ``include_irregularity_rate`` False the gap controller's rate term, like the
             paper's dashpot, leaves out the roughness rate.
         ems: the magnets, their controller's design and integration (used with

@@ -17,7 +17,7 @@ import pytest
 import scipy.integrate
 
 from maglev_env.physics.ems import chopper_voltage, coil_current_rate
-from maglev_env.physics.engine import CrossingEngine
+from maglev_env.physics.engine import CrossingEngine, kernel_available
 from maglev_env.physics.guidance import (
     UTM01_GUIDANCE,
     design_guidance_controller,
@@ -138,7 +138,7 @@ def test_reset_holds_the_mean_side_force_at_the_centre(on_bridge: bool) -> None:
     # vehicle (the rigid lateral translation's equation of equilibrium: sum of the primary
     # lateral forces = minus the generalised wind force along it).
     engine = CrossingEngine(GUIDED, on_bridge=on_bridge)
-    assert engine.guidance and not engine.use_kernel
+    assert engine.guidance
     engine.reset_member(0, 100.0, 20.0, 0.0, np.random.default_rng(0))
     nc = engine.n_contacts
     inp = engine.last_reset_inputs
@@ -171,13 +171,21 @@ def test_the_linear_suspension_and_the_levitation_magnets_alone_keep_the_lateral
     assert np.abs(gap[0, engine.n_contacts :]).max() > 1e-3  # m: 5.9 mm on 20 m/s
 
 
-def test_the_compiled_step_refuses_the_guidance_magnets() -> None:
+def test_the_compiled_step_takes_the_guidance_magnets_and_the_task_its_numpy_step() -> None:
+    # The compiled physics step carries the pairs (tests/physics/test_kernel_guidance.py
+    # compares it with this numpy path); the task's compiled step, which maps actions and
+    # observes currents of the vertical magnets only, gives way to its numpy step.
+    from maglev_env.task import SuspensionTask, TaskConfig
+
     engine = CrossingEngine(GUIDED, on_bridge=False)
-    engine.reset_member(0, 100.0, 0.0, 0.0, np.random.default_rng(0))
-    with pytest.raises(ValueError, match="guidance magnets"):
-        engine.step_many(None, 5, use_kernel=True)
-    with pytest.raises(ValueError, match="guidance magnets"):
-        engine.run_recorded(5)
+    assert engine.use_kernel == kernel_available()
+    task = SuspensionTask(TaskConfig(suspension="ems", simulation=GUIDED), batch_size=1)
+    assert task.engine.guidance
+    task.reset_member(0, np.random.default_rng(0))
+    obs, _, terminated, _ = task.step(
+        np.zeros((1, 6)), [np.random.default_rng(1)], np.ones(1, bool)
+    )
+    assert np.isfinite(obs).all() and not terminated.any()
 
 
 def _crossing(

@@ -388,9 +388,7 @@ def _advance(b_lo, b_hi, n_sub, pk):  # pragma: no cover - compiled
     """Members ``b_lo .. b_hi - 1``: :func:`_advance_soa` where it applies and the range has
     SOA_MIN_MEMBERS or more, else :func:`_advance_range` (the same results)."""
     n = unpack(pk, "u").shape[1] - unpack(pk, "mass_v").shape[0]
-    npr = unpack(pk, "kp").shape[0]
-    # The guidance magnets (columns of the table past the vertical ones) take the scalar loop.
-    soa_ok = _soa_applies(n, npr, n_sub) and 2 * unpack(pk, "magnets").shape[2] <= npr
+    soa_ok = _soa_applies(n, unpack(pk, "kp").shape[0], n_sub)
     if b_hi - b_lo >= SOA_MIN_MEMBERS and soa_ok:
         _advance_soa(b_lo, b_hi, n_sub, pk)
     else:

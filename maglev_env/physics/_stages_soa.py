@@ -537,12 +537,18 @@ def external_force(vw, sw):  # pragma: no cover - compiled
     use_rate = vw.use_rate != 0
     mag = sw.mag
     nm = mag.shape[2]
+    nc = npr // 2
+    ng = (nm - nc) // 2 if nm > nc else 0  # guidance pairs (the scalar stage's columns)
     for k in range(npr):
-        if k < nm:
+        if k < nm and k < nc:
             for lane in range(W):
                 sv[k, lane] = kp_b[k, lane] * irr[k, lane] + (
                     ctl[k, lane] + mag[MAG_REMAINDER, lane, k]
                 )
+        elif ng > 0 and k >= nc:  # the guidance pair's: its left magnet's less its right
+            for lane in range(W):
+                pair = mag[MAG_REMAINDER, lane, k] - mag[MAG_REMAINDER, lane, k + ng]
+                sv[k, lane] = kp_b[k, lane] * irr[k, lane] + (ctl[k, lane] + pair)
         else:
             for lane in range(W):
                 sv[k, lane] = kp_b[k, lane] * irr[k, lane] + ctl[k, lane]
@@ -675,23 +681,27 @@ def newmark_step(vw, sw):  # pragma: no cover - compiled
 def magnet_coils(vw, sw):  # pragma: no cover - compiled
     """The scalar stage's magnets after the Newmark step, lane by lane: each vertical magnet's
     gap deviation, gap rate and bogie acceleration at the new state (the same sums in the same
-    order), ``_stages.coil_substeps`` and ``_stages.magnet_remainder`` on the block's table.
-    Scalar on purpose: the coil's sub-steps are a recurrence per magnet, and a vectorised
-    expm1 (numba's with Intel's SVML) need not be the C library's that the scalar step and
-    the numpy path call."""
+    order), ``_stages.coil_substeps`` and ``_stages.magnet_remainder`` on the block's table,
+    then each guidance pair's two magnets in their own gaps' coordinates on the guidance
+    constants, as there. Scalar on purpose: the coil's sub-steps are a recurrence per magnet,
+    and a vectorised expm1 (numba's with Intel's SVML) need not be the C library's that the
+    scalar step and the numpy path call. The vertical magnets' loop is kept apart from the
+    pairs' (one loop over both measured 5 % slower at 64 members without the pairs)."""
     e_map, e_nz, modulation = vw.e_map, vw.e_nz, vw.modulation
     uu, vv, aa, phi, phr = sw.uu, sw.vv, sw.aa, sw.phi, sw.phr
     irr, rate, src, tab = sw.irr, sw.rate, sw.src, sw.mag
     nm = tab.shape[2]
     if nm == 0:
         return
-    k_f, r, kc, u_max, i_max, g0, floor = vw.ems
     n_coil, use_rate = vw.ems_sub, vw.use_rate != 0
     h = vw.dt / n_coil
     n = phi.shape[1]
+    nc = e_map.shape[0] // 2
+    ng = (nm - nc) // 2 if nm > nc else 0
+    k_f, r, kc, u_max, i_max, g0, floor = vw.ems
     for lane in range(src.shape[0]):
         b = src[lane]
-        for j in range(nm):
+        for j in range(nm - 2 * ng):
             rel = 0.0
             rel_v = 0.0
             acc = 0.0
@@ -751,6 +761,76 @@ def magnet_coils(vw, sw):  # pragma: no cover - compiled
                 g0,
                 floor,
             )
+    if ng == 0:
+        return
+    gk_f, gr, gkc, gu_max, gi_max, gg0, gfloor = vw.ems_guidance
+    for lane in range(src.shape[0]):
+        b = src[lane]
+        for row in range(nc, nc + ng):
+            rel = 0.0
+            rel_v = 0.0
+            acc = 0.0
+            for ix in range(e_nz[row, 0]):
+                m = e_nz[row, 1 + ix]
+                rel += e_map[row, m] * uu[n + m, lane]
+                rel_v += e_map[row, m] * vv[n + m, lane]
+                acc += e_map[row, m] * aa[n + m, lane]
+            for i in range(n):
+                rel -= phi[row, i, lane] * uu[i, lane]
+                rel_v -= phi[row, i, lane] * vv[i, lane] + phr[row, i, lane] * uu[i, lane]
+            dg1 = irr[row, lane] - rel
+            gr1 = rate[row, lane] - rel_v
+            cr1 = gr1 if use_rate else gr1 - rate[row, lane]
+            rough = rate[row, lane]
+            for side in range(2):
+                j = row if side == 0 else row + ng
+                if side == 1:  # the right guidance magnet (the scalar stage's)
+                    dg1, cr1, acc, gr1 = -dg1, -cr1, -acc, -gr1
+                cur, q = coil_substeps(
+                    tab[MAG_CURRENT, lane, j],
+                    tab[MAG_INTEGRAL, lane, j],
+                    tab[MAG_SIG_GAP, lane, j],
+                    dg1,
+                    tab[MAG_SIG_RATE, lane, j],
+                    cr1,
+                    tab[MAG_SIG_ACC, lane, j],
+                    acc,
+                    tab[MAG_SIG_GAP_RATE, lane, j],
+                    gr1,
+                    tab[MAG_I0, lane, j] + modulation[b, j],
+                    tab[MAG_GAP_GAIN, lane, j],
+                    tab[MAG_RATE_GAIN, lane, j],
+                    tab[MAG_INT_GAIN, lane, j],
+                    tab[MAG_ACC_GAIN, lane, j],
+                    h,
+                    n_coil,
+                    gk_f,
+                    gr,
+                    gkc,
+                    gu_max,
+                    gi_max,
+                    gg0,
+                    gfloor,
+                )
+                tab[MAG_CURRENT, lane, j] = cur
+                tab[MAG_INTEGRAL, lane, j] = q
+                tab[MAG_SIG_GAP, lane, j] = dg1
+                tab[MAG_SIG_RATE, lane, j] = cr1
+                tab[MAG_SIG_ACC, lane, j] = acc
+                tab[MAG_SIG_GAP_RATE, lane, j] = gr1
+                tab[MAG_REMAINDER, lane, j] = magnet_remainder(
+                    cur,
+                    dg1,
+                    gr1,
+                    rough,
+                    tab[MAG_KV, lane, j],
+                    tab[MAG_CV, lane, j],
+                    tab[MAG_CR, lane, j],
+                    tab[MAG_LOAD, lane, j],
+                    gk_f,
+                    gg0,
+                    gfloor,
+                )
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -72,9 +72,8 @@ class EMSSuspensionParams:
         guidance_magnets: the lateral primary element as the guidance magnet pairs of
             ``guidance`` (True), each pair with its two coils and its gap controller designed
             on Table 2's k_h, c_h, or the paper's spring and dashpot (False, default). On the
-            numpy path and the compiled scalar stages (the structure-of-arrays step gives way
-            to the scalar loop with them; docs/ems.md, "The guidance magnets in the coupled
-            simulation").
+            numpy path and both compiled steps (docs/ems.md, "The guidance magnets in the
+            coupled simulation").
     """
 
     magnet: EMSParams = UTM01_EMS

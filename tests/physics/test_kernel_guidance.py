@@ -1,9 +1,8 @@
 """The compiled step with the guidance magnet pairs (``EMSSuspensionParams(guidance_magnets=
 True)``) against the numpy path: the magnet stage bit for bit on the same inputs (the guidance
 magnets' columns with their own constants), whole steps to the round-off of the Newmark step's
-sums, a recorded crossing, and the compiled forms against each other bit for bit (serial and
-parallel chunks; a batch past SOA_MIN_MEMBERS takes the scalar loop, the structure-of-arrays
-step not carrying the pairs)."""
+sums, a recorded crossing, and the compiled forms against each other bit for bit: serial and
+parallel chunks, and the structure-of-arrays step against the scalar loop."""
 
 from __future__ import annotations
 
@@ -194,8 +193,8 @@ def _step_packed(engine: CrossingEngine, step, control, modulation, *lead) -> np
 @pytest.mark.parametrize("batch", [9, _kernel.SOA_MIN_MEMBERS + 3])
 def test_compiled_forms_with_guidance_agree_to_the_bit(batch: int) -> None:
     # Serial against parallel chunks (9 members); past SOA_MIN_MEMBERS the dispatch
-    # (control_step) against the scalar loop (control_step_scalar): the structure-of-arrays
-    # step does not carry the pairs, so the dispatch keeps to the scalar loop.
+    # (control_step, the structure-of-arrays step) against the scalar loop
+    # (control_step_scalar).
     engines = _engines(GUIDED, True, batch)
     rng = np.random.default_rng(1)
     for _ in range(60):
@@ -215,3 +214,47 @@ def test_compiled_forms_with_guidance_agree_to_the_bit(batch: int) -> None:
     assert engines[0].magnets is not None and engines[1].magnets is not None
     np.testing.assert_array_equal(engines[1].magnets.table, engines[0].magnets.table)
     assert np.ptp(engines[0].magnets.guidance_current) > 1.0
+
+
+@needs_numba
+@pytest.mark.parametrize(
+    ("on_bridge", "kwargs"),
+    [
+        (True, {}),
+        (True, {"include_irregularity_rate": True, "include_convective_rate": True}),
+        (False, {"include_irregularity_rate": True}),
+    ],
+    ids=["bridge", "bridge-rates", "ground"],
+)
+def test_structure_of_arrays_step_with_guidance_equals_scalar_step_to_the_bit(
+    on_bridge: bool, kwargs: dict
+) -> None:
+    # As test_kernel_ems.py for the vertical magnets: more than one block of SOA_BLOCK lanes,
+    # the last one short; members at other speeds, winds (to 25 m/s) and payloads, random
+    # current modulations and lateral forces. The magnets' table (the guidance columns
+    # included), state, outputs and gap signals to the bit.
+    b = _kernel.SOA_BLOCK + 5
+    assert b > _kernel.SOA_BLOCK and b % _kernel.SOA_BLOCK
+    cfg = SimulationConfig(
+        suspension="ems", ems=EMSSuspensionParams(guidance_magnets=True), **kwargs
+    )
+    engines = [CrossingEngine(cfg, on_bridge, batch_size=b) for _ in range(2)]
+    for engine in engines:
+        for i in range(b):
+            v, u, load = 60.0 + 2.0 * (i % 37), 0.7 * (i % 37), (i % 5) / 4
+            engine.reset_member(i, v, u, load, np.random.default_rng(100 + i))
+    rng = np.random.default_rng(2)
+    for _ in range(200):  # 2 s
+        control = rng.uniform(-3e3, 3e3, (b, 12))
+        control[:, :6] = 0.0
+        modulation = rng.uniform(-3.0, 3.0, (b, 6))
+        ref = _step_packed(engines[0], _kernel.control_step_scalar, control, modulation)
+        out = _step_packed(engines[1], _kernel.control_step, control, modulation)
+        np.testing.assert_array_equal(out, ref)  # outputs and gap signals
+    scalar, soa = engines
+    for name in ("u", "v", "a"):
+        np.testing.assert_array_equal(getattr(soa.state, name), getattr(scalar.state, name))
+    np.testing.assert_array_equal(soa.t, scalar.t)
+    assert scalar.magnets is not None and soa.magnets is not None
+    np.testing.assert_array_equal(soa.magnets.table, scalar.magnets.table)
+    assert np.ptp(scalar.magnets.guidance_current) > 5.0

@@ -165,7 +165,7 @@ class CrossingEngine:
         # (maglev_env.physics.levitation), None for the paper's linear elements.
         self.magnets: MagnetBank | None = None
         # The guidance magnet pairs, one per lateral element, with suspension="ems" and
-        # ems.guidance_magnets (the numpy path and the compiled scalar stages).
+        # ems.guidance_magnets (the numpy path and both compiled steps).
         self.guidance = cfg.suspension == "ems" and cfg.ems.guidance_magnets
         if cfg.suspension == "ems":
             self.magnets = MagnetBank(

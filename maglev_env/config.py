@@ -141,7 +141,16 @@ class TaskConfig:
             action of 1 asks for ``force_limit_n`` at the static point (A = force_limit_n /
             k_i, k_i = 2 F0 / i0 the magnet's force per ampere there); and every observation
             frame gains ``coil_current``, the six levitation coil currents (A, scale 10 A,
-            range 0 to the current limit). Replaces ``simulation.suspension``.
+            range 0 to the current limit). With ``simulation.ems.guidance_magnets`` the
+            lateral primary elements are the guidance magnet pairs
+            (:mod:`maglev_env.physics.guidance`): the guidance actions then modulate each
+            pair's differential current (+delta on its left coil, -delta on its right), an
+            action of 1 asking for ``force_limit_n / K_i`` (K_i = 4 F_b / i_b, the pair's force
+            per ampere at the centre, where the force is exactly linear in delta); every
+            frame gains ``guidance_current``, the twelve guidance coil currents (left coils,
+            then right, A, scale 10 A, range 0 to their current limit); and the lateral band
+            (with guidance control) ends at the guidance magnets' contact, abs(d) = g0, where
+            that is inside ``lateral_gap_limit_m``. Replaces ``simulation.suspension``.
         simulation: the simulator configuration (its dt_s is replaced by physics_dt, its
             suspension by suspension).
     """
@@ -266,6 +275,23 @@ class TaskConfig:
             )
 
     @property
+    def guidance_magnets(self) -> bool:
+        """Whether the lateral primary elements are the guidance magnet pairs
+        (``suspension="ems"`` with ``simulation.ems.guidance_magnets``)."""
+        return self.suspension == "ems" and self.simulation.ems.guidance_magnets
+
+    @property
+    def lateral_band_m(self) -> float:
+        """Half-width of the lateral deviation's band with guidance control (m):
+        ``lateral_gap_limit_m``, or with the guidance magnet pairs the guidance magnets'
+        contact, abs(d) = g0 (where the other magnet of a pair is at the doubled gap: both ends
+        of a magnet's band at once; docs/ems.md), where that is the smaller."""
+        if self.guidance_magnets:
+            g0 = self.simulation.ems.guidance.magnet.nominal_gap_m
+            return min(self.lateral_gap_limit_m, g0)
+        return self.lateral_gap_limit_m
+
+    @property
     def substeps(self) -> int:
         return round(self.control_dt / self.physics_dt)
 
@@ -294,7 +320,7 @@ def observation_groups(
     rates); full ``q``, ``v`` (the 11 vehicle DOFs), ``bridge_q``, ``bridge_v`` (modal, scaled
     to the largest shape amplitude), ``gap`` (and ``lat_gap``); then always ``speed`` (km/h),
     ``on_bridge``, ``progress`` and ``prev_action``, and with ``suspension="ems"``
-    ``coil_current`` (A).
+    ``coil_current`` (A), with the guidance magnet pairs also ``guidance_current`` (A).
     """
     guidance = config.control == "heave+guidance"
     groups: list[tuple[str, int, float, float, float, bool]] = []
@@ -329,6 +355,9 @@ def observation_groups(
     if config.suspension == "ems":
         i_max = config.simulation.ems.magnet.current_limit_a
         groups.append(("coil_current", 6, COIL_CURRENT_SCALE_A, 0.0, i_max, True))
+    if config.guidance_magnets:
+        i_max = config.simulation.ems.guidance.magnet.current_limit_a
+        groups.append(("guidance_current", 12, COIL_CURRENT_SCALE_A, 0.0, i_max, True))
     if config.observation == "estimate":
         groups.extend(estimate_groups(config))
     return groups

@@ -123,7 +123,7 @@ class SuspensionTask:
         self.last_band_exit = np.zeros(batch_size, dtype=bool)  # a gap outside its band
         n_gap = self.nc if cfg.control == "heave" else 2 * self.nc
         limits = np.full(n_gap, cfg.gap_limit_m)
-        limits[self.nc :] = cfg.lateral_gap_limit_m
+        limits[self.nc :] = cfg.lateral_band_m  # a guidance magnet's contact with the pairs
         self._inv_limits = 1.0 / limits
         self.control_steps = np.zeros(batch_size, dtype=np.int64)
         self.max_control_steps = np.zeros(batch_size, dtype=np.int64)
@@ -183,7 +183,7 @@ class SuspensionTask:
             ("vb", n),
             ("common", 3),
             ("action", self.n_actions),
-            ("current", nc2 // 2 if cfg.suspension == "ems" else 0),
+            ("current", self.engine.magnets.columns if self.engine.magnets is not None else 0),
         ):
             offsets[name] = k
             k += width
@@ -215,6 +215,8 @@ class SuspensionTask:
         take("action", range(self.n_actions))
         if cfg.suspension == "ems":
             take("current", range(nc))
+        if cfg.guidance_magnets:  # the guidance coils: the table's columns after the vertical
+            take("current", range(nc, 3 * nc))
         return np.asarray(cols, dtype=np.intp)
 
     def _build_layout(self) -> None:
@@ -403,16 +405,24 @@ class SuspensionTask:
         forces[:, : self.n_actions] = action * self.force_limit_n
         if self.engine.magnets is not None:
             forces[:, : self.nc] = 0.0
+        if self.engine.guidance:
+            forces[:, self.nc :] = 0.0
         return forces
 
     def current_modulation(self, action: FloatArray) -> FloatArray | None:
         """The magnets' current-reference modulations (B, nc) in A for clipped actions, None
         without the magnets: the heave actions times force_limit_n / k_i, so that an action of 1
-        asks for the force of the linear model's action at each magnet's static point."""
+        asks for the force of the linear model's action at each magnet's static point. With
+        the guidance pairs and guidance control (B, 2 nc): then the guidance actions times
+        force_limit_n / K_i, each pair's differential current (CrossingEngine.step)."""
         magnets = self.engine.magnets
         if magnets is None:
             return None
-        return action[:, : self.nc] * (self.force_limit_n * magnets.current_per_newton)
+        heave = action[:, : self.nc] * (self.force_limit_n * magnets.current_per_newton)
+        if not (self.engine.guidance and self.n_actions > self.nc):
+            return heave
+        lateral = action[:, self.nc :] * (self.force_limit_n * magnets.guidance_current_per_newton)
+        return np.concatenate([heave, lateral], axis=1)
 
     def step(
         self, action: FloatArray, rngs: list[np.random.Generator], active: BoolArray
@@ -424,10 +434,7 @@ class SuspensionTask:
         discarded by the caller, which resets them.
         """
         engine = self.engine
-        # The compiled task step maps the actions and observes the currents of the vertical
-        # magnets only: with guidance pairs the task steps here (its physics still compiled).
-        compiled = self.use_kernel and engine.use_kernel and not engine.guidance
-        if compiled and self.config.sensor_noise_std == 0.0:
+        if self.use_kernel and engine.use_kernel and self.config.sensor_noise_std == 0.0:
             return self._band_rule(*self._step_kernel(action))
         n = engine.system.n_bridge
         action = np.clip(action, -1.0, 1.0)
@@ -444,7 +451,7 @@ class SuspensionTask:
         cfg = self.config
         a_wz, a_wy = self._weighted(mean_acc)
         gap_dev = self.gap_deviation(inp)
-        # Deviations relative to their band: vertical gap_limit_m, lateral lateral_gap_limit_m.
+        # Deviations relative to their band: vertical gap_limit_m, lateral lateral_band_m.
         ratio = gap_dev * self._inv_limits
         self.last_gap_max = np.abs(gap_dev[:, : self.nc]).max(axis=1)
         terminated = np.abs(ratio).max(axis=1) > 1.0
@@ -586,7 +593,11 @@ class SuspensionTask:
                 state_v[:, :n] * self._bridge_scale,
                 common,
                 self.prev_action[members],
-                *(() if engine.magnets is None else (engine.magnets.current[members],)),
+                *(
+                    ()
+                    if engine.magnets is None
+                    else (engine.magnets.current[members], engine.magnets.guidance_current[members])
+                ),
             ],
             axis=1,
         )

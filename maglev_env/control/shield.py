@@ -123,7 +123,7 @@ class Shield:
         self.guidance = self.layout.guidance
         limits = [config.gap_limit_m] * 6
         if self.guidance:
-            limits += [config.lateral_gap_limit_m] * 6
+            limits += [config.lateral_band_m] * 6
         self.inv_limits = 1.0 / np.asarray(limits)
         # Deviations enter relative to their band, so the envelope works on a unit half-width.
         self.envelope = GapEnvelope(1.0, self.spec.band, self.spec.tau_s, config.control_dt)

@@ -101,7 +101,11 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     whole control step (``control_dt``). With ``suspension="ems"`` (the nonlinear magnets with
     their gap controllers, docs/ems.md) the heave actions modulate the magnets' current
     references instead: +1 adds force_limit_n / k_i (3.6 A by default; k_i the magnet's force
-    per ampere at its static point), within the chopper's current and voltage limits.
+    per ampere at its static point), within the chopper's current and voltage limits. With the
+    guidance magnet pairs as well (``simulation=SimulationConfig(ems=EMSSuspensionParams(
+    guidance_magnets=True))``) the guidance actions modulate each pair's differential current
+    instead: +1 adds force_limit_n / K_i to its left coil's reference and takes it from its
+    right one's (K_i the pair's force per ampere at the centre).
 
     With ``base="skyhook"`` or ``base="lqg"`` the action is a residual on a classical controller
     built into the environment (:mod:`maglev_env.control`, its tuned defaults), and the magnets
@@ -136,10 +140,12 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     | +12 | on the bridge | flag | {0, 1} |
     | +13 | progress along the route | - | [0, 1] |
     | +14.. | previous action | - | [-1, 1] |
-    | (last 6) | coil currents of magnets 1-6 (``suspension="ems"``) | / 10 (A) | [0, limit] (A) |
+    | (then 6) | coil currents of magnets 1-6 (``suspension="ems"``) | / 10 (A) | [0, limit] (A) |
+    | (last 12) | guidance coils, left 1-6 then right (guidance pairs) | / 10 (A) | [0, limit] (A) |
 
     The bounds of the space are the scaled measuring ranges (the coil currents: 0 to the
-    chopper's current limit, 60 A by default); a channel saturates at its range
+    chopper's current limit, 60 A by default, 45 A for the guidance coils); a channel
+    saturates at its range
     as a real sensor does (the gap sensor reads 0 to twice the nominal gap).
     ``observation="full"``: the 11 vehicle displacements (/ 0.01 m or rad) and velocities
     (/ 0.1), the bridge modal coordinates and rates scaled to metres at the largest shape

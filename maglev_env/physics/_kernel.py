@@ -625,6 +625,8 @@ def _task_actions(action_in, pk):  # pragma: no cover - compiled
     nm = magnets.shape[2]
     force_limit, v_start, v = unpack(pk, "force_limit"), unpack(pk, "v_start"), unpack(pk, "v")
     b, npr = control.shape
+    nc = npr // 2
+    ng = (nm - nc) // 2 if nm > nc else 0  # guidance pairs (levitation.MAGNET_ROWS)
     nv = v_start.shape[1]
     n = v.shape[1] - nv
     # Clipped actions to forces on the primary elements; the velocities before the step.
@@ -632,13 +634,22 @@ def _task_actions(action_in, pk):  # pragma: no cover - compiled
     for i in range(b):
         for j in range(npr):
             control[i, j] = 0.0
+        for j in range(nm):
+            modulation[i, j] = 0.0
         for j in range(na):
             x = min(max(action_in[i, j], -1.0), 1.0)
             action_out[i, j] = x
             control[i, j] = x * force_limit
-            if j < nm:
+            if j < nm and j < nc:
                 control[i, j] = 0.0
                 modulation[i, j] = x * (force_limit * magnets[st.MAG_PER_NEWTON, i, j])
+            elif ng > 0 and j >= nc:
+                # The pair's differential current: on its left coil (column j), minus it on
+                # its right one (SuspensionTask.current_modulation, CrossingEngine.step).
+                control[i, j] = 0.0
+                delta = x * (force_limit * magnets[st.MAG_PER_NEWTON, i, j])
+                modulation[i, j] = delta
+                modulation[i, j + ng] = -delta
         for j in range(nv):
             v_start[i, j] = v[i, n + j]
 

@@ -562,6 +562,8 @@ class CrossingEngine:
     ) -> dict[str, FloatArray]:
         """Advance every member one physics step; ``control`` (B, 2nc) in N (held);
         ``current_modulation`` (B, nc) in A, added to the magnets' current references (held;
+        with the guidance pairs (B, 2 nc), the last nc each pair's differential current, added
+        to its left coil's reference and taken from its right one's;
         suspension="ems" only).
 
         Returns the inputs at the new time (for outputs such as the gap).
@@ -586,6 +588,7 @@ class CrossingEngine:
         """
         members = np.arange(self.batch)
         magnets = self.magnets
+        self._check_modulation(current_modulation)
         if magnets is not None:
             total = np.zeros((self.batch, self.system.n_primary))
             if control is not None:
@@ -617,13 +620,30 @@ class CrossingEngine:
             zero = np.zeros_like(d)
             modulation = None
             if current_modulation is not None:
-                modulation = np.concatenate([current_modulation, zero, zero], axis=1)
+                # The heave part, then each pair's differential current (+ left, - right).
+                delta = current_modulation[:, nc:] if current_modulation.shape[1] > nc else zero
+                modulation = np.concatenate([current_modulation[:, :nc], delta, -delta], axis=1)
             magnets.advance(
                 np.concatenate([gap[:, :nc], d, -d], axis=1),
                 np.concatenate([rate[:, :nc], d_rate, -d_rate], axis=1),
                 np.concatenate([rough_rate, zero, zero], axis=1),
                 np.concatenate([bogie_acc, lateral_acc, -lateral_acc], axis=1),
                 modulation,
+            )
+
+    def _check_modulation(self, current_modulation: FloatArray | None) -> None:
+        """A current modulation needs the magnets, and its width is the vertical magnets'
+        (nc) or, with the guidance pairs, nc more."""
+        if current_modulation is None:
+            return
+        if self.magnets is None:
+            raise ValueError('current_modulation needs suspension="ems"')
+        nc = self.n_contacts
+        widths = (nc, 2 * nc) if self.guidance else (nc,)
+        if current_modulation.ndim != 2 or current_modulation.shape[1] not in widths:
+            raise ValueError(
+                f"current_modulation must be (batch, {' or '.join(map(str, widths))}), got "
+                f"shape {current_modulation.shape}"
             )
 
     def step_many(
@@ -634,7 +654,8 @@ class CrossingEngine:
         current_modulation: FloatArray | None = None,
     ) -> dict[str, FloatArray]:
         """Advance every member ``n_sub`` physics steps under held ``control`` (B, 2nc) in N
-        (and, with the magnets, a held ``current_modulation`` (B, nc) in A).
+        (and, with the magnets, a held ``current_modulation`` (B, nc) in A; (B, 2 nc) with the
+        guidance pairs: :meth:`step`).
 
         Uses the compiled kernel (:mod:`maglev_env.physics._kernel`) when numba is installed (or as
         ``use_kernel`` says), else the numpy path; both give the same result to round-off.
@@ -651,15 +672,18 @@ class CrossingEngine:
             return inp
         if not _kernel.AVAILABLE:
             raise RuntimeError("the compiled kernel needs numba: pip install 'maglev_env[fast]'")
-        if self.magnets is None and current_modulation is not None:
-            raise ValueError('current_modulation needs suspension="ems"')
+        self._check_modulation(current_modulation)
         packed = self._kernel_packed()
         scratch = np.empty(packed.scratch_size)
         packed.view(scratch, "control")[...] = 0.0 if control is None else control
         modulation = packed.view(scratch, "modulation")
-        modulation[...] = 0.0  # the guidance magnets' columns (none acts on them yet)
+        modulation[...] = 0.0
         if current_modulation is not None:
-            modulation[:, : self.n_contacts] = current_modulation
+            nc = self.n_contacts
+            modulation[:, :nc] = current_modulation[:, :nc]
+            if current_modulation.shape[1] > nc:  # each pair's differential current
+                modulation[:, nc : 2 * nc] = current_modulation[:, nc:]
+                modulation[:, 2 * nc :] = -current_modulation[:, nc:]
         args = packed.arguments(self, scratch)
         chunks = _kernel.chunks_for(self.batch)
         if chunks > 1:

@@ -171,21 +171,11 @@ def test_the_linear_suspension_and_the_levitation_magnets_alone_keep_the_lateral
     assert np.abs(gap[0, engine.n_contacts :]).max() > 1e-3  # m: 5.9 mm on 20 m/s
 
 
-def test_the_compiled_step_takes_the_guidance_magnets_and_the_task_its_numpy_step() -> None:
-    # The compiled physics step carries the pairs (tests/physics/test_kernel_guidance.py
-    # compares it with this numpy path); the task's compiled step, which maps actions and
-    # observes currents of the vertical magnets only, gives way to its numpy step.
-    from maglev_env.task import SuspensionTask, TaskConfig
-
+def test_the_compiled_step_takes_the_guidance_magnets() -> None:
+    # The compiled step carries the pairs (tests/physics/test_kernel_guidance.py compares it
+    # with this numpy path, the task's compiled step too).
     engine = CrossingEngine(GUIDED, on_bridge=False)
     assert engine.use_kernel == kernel_available()
-    task = SuspensionTask(TaskConfig(suspension="ems", simulation=GUIDED), batch_size=1)
-    assert task.engine.guidance
-    task.reset_member(0, np.random.default_rng(0))
-    obs, _, terminated, _ = task.step(
-        np.zeros((1, 6)), [np.random.default_rng(1)], np.ones(1, bool)
-    )
-    assert np.isfinite(obs).all() and not terminated.any()
 
 
 def _crossing(

@@ -258,3 +258,47 @@ def test_structure_of_arrays_step_with_guidance_equals_scalar_step_to_the_bit(
     assert scalar.magnets is not None and soa.magnets is not None
     np.testing.assert_array_equal(soa.magnets.table, scalar.magnets.table)
     assert np.ptp(scalar.magnets.guidance_current) > 5.0
+
+
+@needs_numba
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"on_bridge": True, "control": "heave+guidance", "wind_speed": 15.0},
+        {"on_bridge": False, "control": "heave+guidance", "observation": "full", "history": 2},
+        {"on_bridge": False, "wind_speed": 20.0, "terminate_on_band_exit": False},
+    ],
+)
+def test_compiled_task_step_with_guidance_equals_numpy_task_step(kwargs: dict) -> None:
+    # The guidance actions as the pairs' differential currents, the guidance coil currents in
+    # the observation and the lateral band at the guidance magnets' contact, on both paths.
+    from maglev_env.task import SuspensionTask, TaskConfig
+
+    config = TaskConfig(suspension="ems", simulation=GUIDED, **kwargs)
+    ref, fast = (SuspensionTask(config, batch_size=2) for _ in range(2))
+    ref.use_kernel = False
+    assert fast.engine.use_kernel and fast.engine.guidance
+    rngs = [[np.random.default_rng(s) for s in (3, 4)] for _ in range(2)]
+    for task, gens in zip((ref, fast), rngs, strict=True):
+        for i in range(2):
+            task.reset_member(i, gens[i], {"speed_kmh": 140.0 - 40.0 * i})
+    rng = np.random.default_rng(9)
+    for _ in range(200):
+        action = rng.uniform(-1.2, 1.2, (2, config.n_actions))
+        out_ref = ref.step(action, rngs[0], np.ones(2, bool))
+        out_fast = fast.step(action, rngs[1], np.ones(2, bool))
+        np.testing.assert_allclose(out_fast[0], out_ref[0], rtol=1e-9, atol=1e-10)
+        for key in out_ref[1]:
+            np.testing.assert_allclose(out_fast[1][key], out_ref[1][key], rtol=1e-9, atol=1e-13)
+        np.testing.assert_array_equal(out_fast[2], out_ref[2])
+        np.testing.assert_array_equal(out_fast[3], out_ref[3])
+        if out_ref[2].any():
+            break
+    start, stop, scale = ref.observation_layout["guidance_current"]
+    assert ref.engine.magnets is not None
+    np.testing.assert_allclose(
+        out_fast[0][:, -ref.observation_size :][:, start:stop] * scale,
+        ref.engine.magnets.guidance_current,
+        rtol=1e-6,
+    )
+    assert np.ptp(ref.engine.magnets.guidance_current) > 1.0

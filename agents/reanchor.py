@@ -1,4 +1,4 @@
-"""Give a scheduled run folder the anchors and fades of a plan, without retraining its experts.
+"""Give a scheduled run folder the anchors, fades and speed gates of a plan, without retraining.
 
     python -m agents.reanchor RUN PLAN
 
@@ -47,23 +47,38 @@ def reanchor(run: str | Path, plan: str | Path) -> tuple[list[float], list[float
                 f"{run}: experts {names} do not match the plan's {sorted(planned)} by name"
             )
         fades = {e.name: e.fade_ms for e in spec_plan.experts}
+        gates = {e.name: e.speed_gate_kmh for e in spec_plan.experts}
         old = [float(item["anchor_ms"]) for item in record["experts"]]
         new = [planned[item["name"]] for item in record["experts"]]
         old_fades = [item.get("fade_ms") for item in record["experts"]]
         new_fades = [fades[item["name"]] for item in record["experts"]]
-        for item, anchor, fade in zip(record["experts"], new, new_fades, strict=True):
+        old_gates = [item.get("speed_gate_kmh") for item in record["experts"]]
+        new_gates = [gates[item["name"]] for item in record["experts"]]
+        for item, anchor, fade, gate in zip(
+            record["experts"], new, new_fades, new_gates, strict=True
+        ):
             item["anchor_ms"] = anchor
             item.pop("fade_ms", None)
             if fade is not None:
                 item["fade_ms"] = [float(v) for v in fade]
+            item.pop("speed_gate_kmh", None)
+            if gate is not None:
+                item["speed_gate_kmh"] = [float(v) for v in gate]
         schedule = dict(record.get("schedule") or {}, anchors_ms=new)
         schedule.pop("fades_ms", None)
         if any(f is not None for f in new_fades):
             schedule["fades_ms"] = [None if f is None else [float(v) for v in f] for f in new_fades]
+        schedule.pop("speed_gates_kmh", None)
+        if any(g is not None for g in new_gates):
+            schedule["speed_gates_kmh"] = [
+                None if g is None else [float(v) for v in g] for g in new_gates
+            ]
         record["schedule"] = schedule
         earlier: dict[str, object] = {"anchors_ms": old, "plan": str(plan)}
         if any(f is not None for f in old_fades):
             earlier["fades_ms"] = old_fades
+        if any(g is not None for g in old_gates):
+            earlier["speed_gates_kmh"] = old_gates
         record.setdefault("reanchored_from", []).append(earlier)
         try:  # the anchors and fades in RUN's expert order must make a schedule
             ScheduleSpec.parse(record["schedule"])

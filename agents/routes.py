@@ -114,9 +114,12 @@ def combine(
     for route in ROUTES:
         spec, runs, _ = read[route]
         fades = spec.fades_ms or (None,) * len(runs)  # each expert keeps its own fade
+        gates = spec.speed_gates_kmh or (None,) * len(runs)  # and its own speed gate
         own = {
-            name: (path, anchor, fade)
-            for (name, path), anchor, fade in zip(runs, spec.anchors_ms, fades, strict=True)
+            name: (path, anchor, fade, gate)
+            for (name, path), anchor, fade, gate in zip(
+                runs, spec.anchors_ms, fades, gates, strict=True
+            )
         }
         wanted = picks.get(route) or [(name, None) for name, _ in runs]
         chosen[route] = []
@@ -127,13 +130,14 @@ def combine(
                     f"(it has {sorted(own)})"
                 )
             chosen[route].append((name, own[name][0]))
-            fade = own[name][2]
+            fade, gate = own[name][2], own[name][3]
             experts.append(
                 {
                     "name": f"{route}_{name}",
                     "anchor_ms": float(own[name][1] if anchor is None else anchor),
                     "route": route,
                     **({} if fade is None else {"fade_ms": [float(v) for v in fade]}),
+                    **({} if gate is None else {"speed_gate_kmh": [float(v) for v in gate]}),
                     "path": f"{EXPERTS_DIR}/{route}_{name}",
                 }
             )
@@ -144,6 +148,9 @@ def combine(
             tuple(e["route"] for e in experts),
             tuple(tuple(e["fade_ms"]) if "fade_ms" in e else None for e in experts)
             if any("fade_ms" in e for e in experts)
+            else None,
+            tuple(tuple(e["speed_gate_kmh"]) if "speed_gate_kmh" in e else None for e in experts)
+            if any("speed_gate_kmh" in e for e in experts)
             else None,
         )
     except ValueError as exc:

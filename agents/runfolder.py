@@ -465,6 +465,8 @@ def read_schedule(folder: str | os.PathLike[str]) -> tuple[Any, list[tuple[str, 
         schedule["routes"] = [item.get("route") for item in experts]
     if any(item.get("fade_ms") is not None for item in experts):  # ScheduleSpec.fades_ms
         schedule["fades_ms"] = [item.get("fade_ms") for item in experts]
+    if any(item.get("speed_gate_kmh") is not None for item in experts):  # speed_gates_kmh
+        schedule["speed_gates_kmh"] = [item.get("speed_gate_kmh") for item in experts]
     try:
         spec = ScheduleSpec.parse(schedule)
     except (TypeError, ValueError) as exc:

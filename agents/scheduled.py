@@ -100,7 +100,7 @@ PLAN_KEYS = (
     "scenarios",
     "validation_crossings",
 )
-EXPERT_KEYS = ("name", "anchor_ms", "set", "route", "fade_ms", "candidates")
+EXPERT_KEYS = ("name", "anchor_ms", "set", "route", "fade_ms", "speed_gate_kmh", "candidates")
 MAX_CANDIDATES = 16
 
 
@@ -113,7 +113,9 @@ class Expert:
     """One expert of a plan: its name (folder), anchor wind (m/s), train.py overrides and, in a
     route schedule, its route ("ground" or "bridge": it trains on that route's environment and
     acts only there; None: the plan's environment, both routes), its fade (the estimated
-    winds (start, end) over which its action falls to zero; None: it acts at every wind) and
+    winds (start, end) over which its action falls to zero; None: it acts at every wind), its
+    speed gate (the measured speeds (open_below, shut_above) over which its share of the blend
+    goes to the ungated experts of its route; None: every speed; neither enters training) and
     its number of candidates (training seeds, :mod:`agents.candidates`)."""
 
     name: str
@@ -122,6 +124,7 @@ class Expert:
     route: str | None = None
     fade_ms: tuple[float, float] | None = None
     candidates: int = 1
+    speed_gate_kmh: tuple[float, float] | None = None
 
     def folder(self, j: int = 0) -> str:
         """The folder (under ``experts/``) of candidate ``j``: the name for a lone candidate."""
@@ -193,13 +196,20 @@ def load_plan(path: str | Path) -> Plan:
                 f"null, got {fade!r}"
             )
         fade = None if fade is None else tuple(fade)
+        gate = item.get("speed_gate_kmh")
+        if gate is not None and not isinstance(gate, (list, tuple)):
+            raise ValueError(
+                f"schedule plan {path}: experts[{k}].speed_gate_kmh must be [open_below, "
+                f"shut_above] (km/h) or null, got {gate!r}"
+            )
+        gate = None if gate is None else tuple(gate)
         k_cand = item.get("candidates", 1)
         if not _whole(k_cand) or not 1 <= k_cand <= MAX_CANDIDATES:
             raise ValueError(
                 f"schedule plan {path}: experts[{k}].candidates must be an integer in "
                 f"[1, {MAX_CANDIDATES}], got {k_cand!r}"
             )
-        experts.append(Expert(name, item["anchor_ms"], dict(overrides), route, fade, k_cand))
+        experts.append(Expert(name, item["anchor_ms"], dict(overrides), route, fade, k_cand, gate))
     if len({e.name for e in experts}) != len(experts):
         raise ValueError(f"schedule plan {path}: expert names must differ")
     raw_schedule = dict(data.get("schedule") or {})
@@ -208,6 +218,8 @@ def load_plan(path: str | Path) -> Plan:
         raw_schedule["routes"] = [e.route for e in experts]
     if any(e.fade_ms is not None for e in experts):
         raw_schedule["fades_ms"] = [e.fade_ms for e in experts]
+    if any(e.speed_gate_kmh is not None for e in experts):
+        raw_schedule["speed_gates_kmh"] = [e.speed_gate_kmh for e in experts]
     try:
         schedule = ScheduleSpec.parse(raw_schedule)
     except ValueError as exc:
@@ -471,6 +483,11 @@ def _train_experts(plan: Plan, base: Any, jobs: int, folder: Path, out: Path) ->
             "anchor_ms": float(e.anchor_ms),
             **({"route": e.route} if e.route is not None else {}),
             **({"fade_ms": [float(v) for v in e.fade_ms]} if e.fade_ms is not None else {}),
+            **(
+                {"speed_gate_kmh": [float(v) for v in e.speed_gate_kmh]}
+                if e.speed_gate_kmh is not None
+                else {}
+            ),
             "path": f"{EXPERTS_DIR}/{e.folder()}",
         }
         if e.candidates > 1:

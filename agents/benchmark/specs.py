@@ -372,7 +372,8 @@ def scheduled_spec(name: str, folder: str | Path, only: str | None = None) -> Co
     """A scheduled run folder (``schedule.yml``, :mod:`agents.scheduled`): its experts blended
     by the estimated mean crosswind, behind the shield they were trained with; with ``only``
     (``FOLDER#EXPERT`` on the command line) that one expert alone as the schedule runs it: on
-    its route, with its fade and its shield."""
+    its route, with its fade and its shield (not its speed gate: alone, it has no expert to
+    hand its share to, so it acts at every speed)."""
     try:
         schedule, runs, _ = read_schedule(folder)
     except (RunFolderError, OSError) as exc:

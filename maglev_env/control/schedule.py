@@ -10,7 +10,11 @@ its ride and gap designs):
 
 (below the first anchor the first expert acts alone, above the last the last one). f_k is 1
 unless the expert has a fade (``ScheduleSpec.fades_ms``): above the winds it was made for, its
-action falls linearly to zero, the passive suspension.
+action falls linearly to zero, the passive suspension. An expert may also have a speed gate
+(``ScheduleSpec.speed_gates_kmh``): above a measured running speed its share w_k closes
+linearly and goes to the ungated experts of its route, blended among themselves by the wind
+(:meth:`WindSchedule.weights`): the two-dimensional schedule of the scheduled LQG
+(:mod:`maglev_env.control.lqg_schedule`) in its simplest form, one expert kept to low speeds.
 
 U_hat is what the vehicle can compute on board: the Kalman filter's rolling moment on the cabin
 (``observation="estimate"``, the third channel of ``est_wind``, :mod:`maglev_env.estimation`)
@@ -58,6 +62,8 @@ WIND_GRID_MS = np.linspace(0.0, 60.0, 241)
 
 ROLL = 2  # the rolling moment in ``est_wind`` (side force, lift, roll, yaw moment)
 ROUTES = ("ground", "bridge")
+MAX_GATE_KMH = 600.0
+"""The highest speed a gate's edges may name (km/h): far above the task's running speeds."""
 """The guideways an expert of a route schedule is trained for (:class:`ScheduleSpec`)."""
 
 
@@ -80,12 +86,21 @@ class ScheduleSpec:
             tuple: no expert fades. An expert is made for an envelope; beyond it the magnets
             are better left to the gap controller than to a policy that never felt that
             wind (docs/learning.md, "Robustness").
+        speed_gates_kmh: per expert, the measured running speeds ``(open_below, shut_above)``
+            (km/h) over which its share of the blend closes linearly with the speed, or None
+            for an expert that acts at every speed; None for the whole tuple: no gates. The
+            share a gated expert gives up goes to the ungated experts of its route, blended
+            among themselves by the wind (:meth:`WindSchedule.weights`), so that every route
+            needs one. A controller better than the others only at low speed (skyhook on the
+            bridge in strong wind, docs/learning.md "Strong wind on the bridge") gets its share
+            there and nowhere else.
     """
 
     anchors_ms: tuple[float, ...]
     tau_s: float = DEFAULT_SCHEDULE_TAU_S
     routes: tuple[str | None, ...] | None = None
     fades_ms: tuple[tuple[float, float] | None, ...] | None = None
+    speed_gates_kmh: tuple[tuple[float, float] | None, ...] | None = None
 
     def __post_init__(self) -> None:
         anchors = self.anchors_ms
@@ -143,6 +158,41 @@ class ScheduleSpec:
                         f"schedule fades_ms must each be None or (start, end) with "
                         f"0 <= start < end <= {top:g} m/s, got {fade!r}"
                     )
+        if self.speed_gates_kmh is not None:
+            gates = self.speed_gates_kmh
+            if not isinstance(gates, tuple) or len(gates) != len(anchors):
+                raise ValueError(
+                    f"schedule speed_gates_kmh must be a tuple of one (open_below, shut_above) "
+                    f"or None per expert ({len(anchors)}), got {gates!r}"
+                )
+            for gate in gates:
+                if gate is None:
+                    continue
+                if (
+                    not isinstance(gate, tuple)
+                    or len(gate) != 2
+                    or not all(_real(v) for v in gate)
+                    or not 0.0 <= float(gate[0]) < float(gate[1]) <= MAX_GATE_KMH
+                ):
+                    raise ValueError(
+                        f"schedule speed_gates_kmh must each be None or (open_below, "
+                        f"shut_above) with 0 <= open_below < shut_above <= {MAX_GATE_KMH:g} "
+                        f"km/h, got {gate!r}"
+                    )
+            lines: tuple[str | None, ...] = ROUTES if self.routes is not None else (None,)
+            for line in lines:
+                members = (
+                    self.experts_for(line == "bridge")
+                    if line is not None
+                    else list(range(len(anchors)))
+                )
+                if members and all(gates[i] is not None for i in members):
+                    where = f" on the {line} route" if line is not None else ""
+                    raise ValueError(
+                        f"schedule speed_gates_kmh: every expert{where} is gated; the share a "
+                        f"gated expert gives up goes to the ungated ones, so one must have no "
+                        f"gate, got {gates!r}"
+                    )
 
     def experts_for(self, on_bridge: bool) -> list[int]:
         """The indices of the experts that act on the bridge route (True) or the ground."""
@@ -159,8 +209,11 @@ class ScheduleSpec:
         if not own:
             raise ValueError(f"the schedule has no expert for the {route} route")
         fades = None if self.fades_ms is None else tuple(self.fades_ms[i] for i in own)
+        gates = (
+            None if self.speed_gates_kmh is None else tuple(self.speed_gates_kmh[i] for i in own)
+        )
         return ScheduleSpec(
-            tuple(self.anchors_ms[i] for i in own), self.tau_s, (route,) * len(own), fades
+            tuple(self.anchors_ms[i] for i in own), self.tau_s, (route,) * len(own), fades, gates
         )
 
     @classmethod
@@ -170,7 +223,7 @@ class ScheduleSpec:
             return value
         if not isinstance(value, Mapping):
             raise ValueError(f"schedule must be a mapping with anchors_ms, got {value!r}")
-        unknown = set(value) - {"anchors_ms", "tau_s", "routes", "fades_ms"}
+        unknown = set(value) - {"anchors_ms", "tau_s", "routes", "fades_ms", "speed_gates_kmh"}
         if unknown:
             raise ValueError(f"schedule has unknown key(s) {sorted(unknown)}")
         if "anchors_ms" not in value:
@@ -186,11 +239,17 @@ class ScheduleSpec:
             if not isinstance(fades, (list, tuple)):
                 raise ValueError(f"schedule fades_ms must be a list, got {fades!r}")
             fades = tuple(tuple(f) if isinstance(f, (list, tuple)) else f for f in fades)
+        gates = value.get("speed_gates_kmh")
+        if gates is not None:
+            if not isinstance(gates, (list, tuple)):
+                raise ValueError(f"schedule speed_gates_kmh must be a list, got {gates!r}")
+            gates = tuple(tuple(g) if isinstance(g, (list, tuple)) else g for g in gates)
         return cls(
             tuple(anchors),
             value.get("tau_s", DEFAULT_SCHEDULE_TAU_S),
             None if routes is None else tuple(routes),
             fades,
+            gates,
         )
 
     def as_dict(self) -> dict[str, Any]:
@@ -204,7 +263,18 @@ class ScheduleSpec:
             out["fades_ms"] = [
                 None if f is None else [float(f[0]), float(f[1])] for f in self.fades_ms
             ]
+        if self.speed_gates_kmh is not None:
+            out["speed_gates_kmh"] = [
+                None if g is None else [float(g[0]), float(g[1])] for g in self.speed_gates_kmh
+            ]
         return out
+
+
+def _hats(wind_ms: FloatArray, anchors: FloatArray) -> FloatArray:
+    """(B, K) hat functions on the K anchors at the winds (B,) (the first and last held
+    beyond the ends; one anchor: 1 everywhere)."""
+    eye = np.eye(anchors.size)
+    return np.stack([np.interp(wind_ms, anchors, eye[j]) for j in range(anchors.size)], axis=-1)
 
 
 def _real(value: object) -> bool:
@@ -239,6 +309,7 @@ class WindSchedule:
         self.alpha = 1.0 - math.exp(-config.control_dt / float(spec.tau_s))
         self.anchors = np.asarray(spec.anchors_ms, dtype=float)
         self.moment: FloatArray | None = None  # low-passed |rolling moment| (N m), per member
+        self.speed_kmh: FloatArray | None = None  # the last measured running speed, per member
         self.wind_ms: FloatArray | None = None  # the last estimate (m/s), per member
 
     def reset(self, mask: np.ndarray | None = None) -> None:
@@ -258,7 +329,8 @@ class WindSchedule:
         fresh = np.isnan(self.moment)
         self.moment = np.where(fresh, moment, self.moment + self.alpha * (moment - self.moment))
         s0, _, s_scale = self.layout.slices["speed"]
-        speed_ms = np.maximum(obs[:, s0] * s_scale, 1.0) / 3.6
+        self.speed_kmh = obs[:, s0] * s_scale
+        speed_ms = np.maximum(self.speed_kmh, 1.0) / 3.6
         self.wind_ms = self.winds_for(self.moment, speed_ms)
         return self.wind_ms
 
@@ -278,12 +350,28 @@ class WindSchedule:
         """:meth:`winds_for` of one moment and speed."""
         return float(self.winds_for(np.array([moment_nm]), np.array([speed_ms]))[0])
 
-    def weights(self, wind_ms: FloatArray) -> FloatArray:
+    def weights(self, wind_ms: FloatArray, speed_kmh: FloatArray | None = None) -> FloatArray:
         """(B, K) blend weights of the K experts for winds (B,): hat functions on the
-        anchors, each row summing to 1."""
-        k = self.anchors.size
-        eye = np.eye(k)
-        return np.stack([np.interp(wind_ms, self.anchors, eye[j]) for j in range(k)], axis=-1)
+        anchors, each row summing to 1. With speeds (B,, km/h) and speed gates
+        (:attr:`ScheduleSpec.speed_gates_kmh`), ``w g + (sum_k w_k (1 - g_k)) w_free``: each
+        gated expert keeps the part ``g`` of its share that its gate leaves open, and what
+        the gated experts give up goes to the ungated ones, ``w_free`` their hat functions on
+        their own anchors (without gates, or without speeds, the hat functions alone)."""
+        w = _hats(wind_ms, self.anchors)
+        gates = self.spec.speed_gates_kmh
+        if speed_kmh is None or gates is None or all(g is None for g in gates):
+            return w
+        speed = np.asarray(speed_kmh, dtype=float)
+        open_ = np.ones_like(w)
+        for j, gate in enumerate(gates):
+            if gate is not None:
+                lo, hi = float(gate[0]), float(gate[1])
+                open_[:, j] = np.clip((hi - speed) / (hi - lo), 0.0, 1.0)
+        free = np.array([g is None for g in gates])
+        w_free = np.zeros_like(w)
+        w_free[:, free] = _hats(wind_ms, self.anchors[free])
+        lost = (w * (1.0 - open_)).sum(axis=1, keepdims=True)
+        return w * open_ + lost * w_free
 
     def gains(self, wind_ms: FloatArray) -> FloatArray:
         """(B, K) factors on the K experts' actions for winds (B,): 1 below an expert's fade,
@@ -324,7 +412,7 @@ class ScheduledController:
         wind = self.schedule.update(batch)
         # A faded expert hands its share to the passive suspension (zero action), not to the
         # other experts: beyond its envelope no expert of the blend is trusted more for it.
-        weights = self.schedule.weights(wind) * self.schedule.gains(wind)
+        weights = self.schedule.weights(wind, self.schedule.speed_kmh) * self.schedule.gains(wind)
         self.last_weights = weights
         actions = [np.asarray(e.act(obs), dtype=np.float64) for e in self.experts]
         stacked = np.stack([a.reshape(batch.shape[0], -1) for a in actions], axis=1)

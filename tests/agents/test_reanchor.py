@@ -83,3 +83,27 @@ def test_a_missing_run_or_plan_is_one_line(tmp_path: Path) -> None:
     _run(run, [1.0, 3.5, 9.0, 18.0])
     code, _, err = _call(str(run), str(tmp_path / "no_plan.yml"))
     assert code == 2 and "no_plan.yml" in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_run_takes_the_plans_fades_and_speed_gates_and_keeps_its_old_ones(
+    tmp_path: Path,
+) -> None:
+    run = tmp_path / "run"
+    _run(run, [0.0, 1.5, 5.0, 18.0])
+    plan: dict[str, Any] = yaml.safe_load((ROOT / "agents/schedules/wind4.yml").read_text())
+    plan["config"] = str(ROOT / plan["config"])
+    plan["experts"][0]["fade_ms"] = [8.0, 14.0]
+    plan["experts"][3]["speed_gate_kmh"] = [80.0, 100.0]
+    path = tmp_path / "plan.yml"
+    path.write_text(yaml.safe_dump(plan))
+    assert _call(str(run), str(path))[0] == 0
+    spec, _, record = read_schedule(run)
+    assert spec.fades_ms == ((8.0, 14.0), None, None, None)
+    assert spec.speed_gates_kmh == (None, None, None, (80.0, 100.0))
+    assert record["experts"][3]["speed_gate_kmh"] == [80.0, 100.0]
+    del plan["experts"][3]["speed_gate_kmh"]  # a plan without the gate takes it away
+    path.write_text(yaml.safe_dump(plan))
+    assert _call(str(run), str(path))[0] == 0
+    spec, _, record = read_schedule(run)
+    assert spec.speed_gates_kmh is None and "speed_gate_kmh" not in record["experts"][3]
+    assert record["reanchored_from"][-1]["speed_gates_kmh"] == [None, None, None, [80.0, 100.0]]

@@ -236,6 +236,7 @@ def test_a_route_plan_trains_each_expert_on_its_route(
         e["set"]["env_kwargs.deck_observer"] = True
         e["set"].pop("eval_env_kwargs")
         e["fade_ms"] = [18, 24]  # recorded with the expert; it does not enter training
+    bridge[1]["speed_gate_kmh"] = [80, 100]  # so is a speed gate
     data["experts"] = [{**e, "route": "ground"} for e in data["experts"]] + bridge
     plan = tmp_path / "plan.yml"
     plan.write_text(yaml.safe_dump(data))
@@ -247,6 +248,8 @@ def test_a_route_plan_trains_each_expert_on_its_route(
     spec, runs, record = read_schedule(out)
     assert spec.routes == ("ground", "ground", "bridge", "bridge")
     assert spec.fades_ms == (None, None, (18.0, 24.0), (18.0, 24.0))
+    assert spec.speed_gates_kmh == (None, None, None, (80.0, 100.0))
+    assert record["experts"][3]["speed_gate_kmh"] == [80.0, 100.0]
     fades = [e.get("fade_ms") for e in record["experts"]]
     assert fades == [None, None, [18.0, 24.0], [18.0, 24.0]]
     for name, run in runs:
@@ -259,6 +262,15 @@ def test_a_route_plan_trains_each_expert_on_its_route(
     data["experts"][0]["route"] = "rail"
     plan.write_text(yaml.safe_dump(data))
     with pytest.raises(ValueError, match=r"experts\[0\]\.route must be one of"):
+        load_plan(plan)
+    data["experts"][0]["route"] = "ground"
+    data["experts"][3]["speed_gate_kmh"] = "slow"
+    plan.write_text(yaml.safe_dump(data))
+    with pytest.raises(ValueError, match=r"experts\[3\]\.speed_gate_kmh must be"):
+        load_plan(plan)
+    data["experts"][2]["speed_gate_kmh"] = data["experts"][3]["speed_gate_kmh"] = [80, 100]
+    plan.write_text(yaml.safe_dump(data))
+    with pytest.raises(ValueError, match="every expert on the bridge route is gated"):
         load_plan(plan)
 
 

@@ -224,7 +224,7 @@ def test_a_route_plan_trains_each_expert_on_its_route(
     assert route_env_id("MaglevBridge-v0", "ground") == "MaglevGround-v0"
     assert route_env_id("MaglevBridge-v1", None) == "MaglevBridge-v1"
     main_plan = load_plan(ROOT / "agents/schedules/wind4_route.yml")
-    assert main_plan.schedule.routes == ("ground",) * 4 + ("bridge",)
+    assert main_plan.schedule.routes == ("ground",) * 4 + ("bridge",) * 2
 
     data = yaml.safe_load((ROOT / "agents/schedules/wind.yml").read_text())
     data["config"] = str(ROOT / data["config"])

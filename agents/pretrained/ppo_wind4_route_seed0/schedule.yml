@@ -7,13 +7,15 @@ schedule:
   - 1.5
   - 5.0
   - 18.0
-  - 0.0
+  - 12.0
+  - 16.0
   tau_s: 1.0
   routes:
   - ground
   - ground
   - ground
   - ground
+  - bridge
   - bridge
   fades_ms:
   - - 8.0
@@ -22,6 +24,15 @@ schedule:
   - null
   - null
   - null
+  - null
+  speed_gates_kmh:
+  - null
+  - null
+  - null
+  - null
+  - null
+  - - 80.0
+    - 100.0
 experts:
 - name: calm
   anchor_ms: 0.0
@@ -94,9 +105,16 @@ experts:
     band_exits: 0
   validation_crossings: 12
 - name: bridge
-  anchor_ms: 0.0
+  anchor_ms: 12.0
   route: bridge
   path: experts/bridge
+- name: sky
+  anchor_ms: 16.0
+  route: bridge
+  speed_gate_kmh:
+  - 80.0
+  - 100.0
+  path: experts/sky
 scenarios: bridge:100:20,bridge:60:0,bridge:140:10,bridge:100:30,ground:100:20,ground:60:0,ground:140:10,ground:100:30,ground:100:0
 command_line:
   overrides: {}
@@ -105,7 +123,7 @@ command_line:
   n_envs: null
   threads: 1
   jobs: 2
-wall_time_s: 1193.7358488620011
+wall_time_s: 1049.604295584999
 plan_file: agents/schedules/wind4_route.yml
 plan:
   algo: ppo
@@ -185,7 +203,7 @@ plan:
         - 25.0
       n_eval_episodes: 4
   - name: bridge
-    anchor_ms: 0.0
+    anchor_ms: 12.0
     route: bridge
     set:
       env_kwargs.wind_speed:
@@ -205,5 +223,30 @@ plan:
         wind_speed:
         - 0.0
         - 14.0
+      n_eval_episodes: 12
+  - name: sky
+    anchor_ms: 16.0
+    route: bridge
+    speed_gate_kmh:
+    - 80.0
+    - 100.0
+    set:
+      env_kwargs.wind_speed:
+      - 12.0
+      - 25.0
+      env_kwargs.deck_observer: true
+      base: skyhook
+      residual_scale: 0.3
+      shield: null
+      eval_freq: 250000
+      eval_env_kwargs:
+        observation: estimate
+        deck_observer: true
+        speed_kmh:
+        - 60.0
+        - 140.0
+        wind_speed:
+        - 12.0
+        - 25.0
       n_eval_episodes: 12
   scenarios: bridge:100:20,bridge:60:0,bridge:140:10,bridge:100:30,ground:100:20,ground:60:0,ground:140:10,ground:100:30,ground:100:0

@@ -1,0 +1,91 @@
+algo: ppo
+env_id: MaglevBridge-v1
+seed: 0
+n_envs: 64
+total_timesteps: 3000000
+env_kwargs:
+  observation: estimate
+  speed_kmh:
+  - 60.0
+  - 140.0
+  wind_speed:
+  - 12.0
+  - 25.0
+  deck_observer: true
+eval_env_kwargs:
+  observation: estimate
+  speed_kmh:
+  - 60.0
+  - 140.0
+  wind_speed:
+  - 12.0
+  - 25.0
+  deck_observer: true
+stages: []
+normalize:
+  norm_obs: true
+  norm_reward: true
+  clip_obs: 10.0
+  gamma: 0.99
+eval_freq: 250000
+n_eval_episodes: 12
+checkpoint_freq: 250000
+action_noise: null
+base: skyhook
+residual_scale: 0.3
+shield: null
+balance_wind_bin_ms: null
+twin_baseline: false
+hyperparams:
+  policy: MlpPolicy
+  n_steps: 64
+  batch_size: 1024
+  n_epochs: 4
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: 0.0003
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+  policy_kwargs:
+    log_std_init: -1.0
+    net_arch:
+      pi:
+      - 128
+      - 128
+      vf:
+      - 128
+      - 128
+hyperparams_file: agents/hyperparams/ppo_expert_fast.yml
+set:
+  env_kwargs.wind_speed:
+  - 12.0
+  - 25.0
+  env_kwargs.deck_observer: true
+  base: skyhook
+  residual_scale: 0.3
+  shield: null
+  eval_freq: 250000
+  eval_env_kwargs:
+    observation: estimate
+    deck_observer: true
+    speed_kmh:
+    - 60.0
+    - 140.0
+    wind_speed:
+    - 12.0
+    - 25.0
+  n_eval_episodes: 12
+threads: 1
+command: train.py --schedule agents/schedules/wind4_route.yml --seed 0
+versions:
+  python: 3.11.7
+  maglev_env: 0.1.0
+  stable_baselines3: 2.9.2
+  torch: 2.13.0+cpu
+  gymnasium: 1.4.0
+  numpy: 2.4.6
+thread_counts:
+  torch: 1
+  torch_interop: 1
+  numba: 1

@@ -189,20 +189,9 @@ def load_plan(path: str | Path) -> Plan:
                 f"schedule plan {path}: experts[{k}].route must be one of {list(ROUTES)}, "
                 f"got {route!r}"
             )
-        fade = item.get("fade_ms")
-        if fade is not None and not isinstance(fade, (list, tuple)):
-            raise ValueError(
-                f"schedule plan {path}: experts[{k}].fade_ms must be [start, end] (m/s) or "
-                f"null, got {fade!r}"
-            )
-        fade = None if fade is None else tuple(fade)
-        gate = item.get("speed_gate_kmh")
-        if gate is not None and not isinstance(gate, (list, tuple)):
-            raise ValueError(
-                f"schedule plan {path}: experts[{k}].speed_gate_kmh must be [open_below, "
-                f"shut_above] (km/h) or null, got {gate!r}"
-            )
-        gate = None if gate is None else tuple(gate)
+        where = f"schedule plan {path}: experts[{k}]"
+        fade = _pair(item, "fade_ms", "[start, end] (m/s)", where)
+        gate = _pair(item, "speed_gate_kmh", "[open_below, shut_above] (km/h)", where)
         k_cand = item.get("candidates", 1)
         if not _whole(k_cand) or not 1 <= k_cand <= MAX_CANDIDATES:
             raise ValueError(
@@ -259,6 +248,15 @@ def load_plan(path: str | Path) -> Plan:
         text=text,
         validation_crossings=crossings,
     )
+
+
+def _pair(item: Mapping[str, Any], key: str, form: str, where: str) -> tuple[Any, ...] | None:
+    """An expert's optional two-value entry (``fade_ms``, ``speed_gate_kmh``) as a tuple; its
+    values are checked with the schedule (:class:`ScheduleSpec`)."""
+    value = item.get(key)
+    if value is not None and not isinstance(value, (list, tuple)):
+        raise ValueError(f"{where}.{key} must be {form} or null, got {value!r}")
+    return None if value is None else tuple(value)
 
 
 def _whole(value: Any) -> bool:

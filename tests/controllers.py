@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 
@@ -25,3 +27,16 @@ class Constant:
 def random_actions(steps: int, seed: int, bound: float = 1.0) -> np.ndarray:
     """``steps`` actions (steps, 6), uniform in [-bound, bound] (beyond the box if bound > 1)."""
     return np.random.default_rng(seed).uniform(-bound, bound, (steps, 6)).astype(np.float32)
+
+
+def obs_at_wind(sched: Any, wind_ms: float, speed_kmh: float = 100.0) -> np.ndarray:
+    """An observation for the :class:`~maglev_env.control.schedule.WindSchedule` ``sched``
+    whose measured speed is ``speed_kmh`` and whose estimated rolling moment is the
+    quasi-steady one of ``wind_ms`` (Eq. 8-9), every other channel zero."""
+    start, _, scale = sched.layout.slices["est_wind"]
+    s0, _, s_scale = sched.layout.slices["speed"]
+    obs = np.zeros(sched.layout.size)
+    obs[s0] = speed_kmh / s_scale
+    moment = sched.aero.forces(np.array([wind_ms]), np.array([speed_kmh / 3.6]))[0, 2]
+    obs[start + 2] = moment / scale
+    return obs

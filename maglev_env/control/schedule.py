@@ -138,56 +138,18 @@ class ScheduleSpec:
                 )
         if not _real(self.tau_s) or not 0.0 < float(self.tau_s) <= 60.0:
             raise ValueError(f"schedule tau_s must be in (0, 60] s, got {self.tau_s!r}")
-        if self.fades_ms is not None:
-            if not isinstance(self.fades_ms, tuple) or len(self.fades_ms) != len(anchors):
-                raise ValueError(
-                    f"schedule fades_ms must be a tuple of one (start, end) or None per expert "
-                    f"({len(anchors)}), got {self.fades_ms!r}"
-                )
-            top = float(WIND_GRID_MS[-1])
-            for fade in self.fades_ms:
-                if fade is None:
-                    continue
-                if (
-                    not isinstance(fade, tuple)
-                    or len(fade) != 2
-                    or not all(_real(v) for v in fade)
-                    or not 0.0 <= float(fade[0]) < float(fade[1]) <= top
-                ):
-                    raise ValueError(
-                        f"schedule fades_ms must each be None or (start, end) with "
-                        f"0 <= start < end <= {top:g} m/s, got {fade!r}"
-                    )
-        if self.speed_gates_kmh is not None:
-            gates = self.speed_gates_kmh
-            if not isinstance(gates, tuple) or len(gates) != len(anchors):
-                raise ValueError(
-                    f"schedule speed_gates_kmh must be a tuple of one (open_below, shut_above) "
-                    f"or None per expert ({len(anchors)}), got {gates!r}"
-                )
-            for gate in gates:
-                if gate is None:
-                    continue
-                if (
-                    not isinstance(gate, tuple)
-                    or len(gate) != 2
-                    or not all(_real(v) for v in gate)
-                    or not 0.0 <= float(gate[0]) < float(gate[1]) <= MAX_GATE_KMH
-                ):
-                    raise ValueError(
-                        f"schedule speed_gates_kmh must each be None or (open_below, "
-                        f"shut_above) with 0 <= open_below < shut_above <= {MAX_GATE_KMH:g} "
-                        f"km/h, got {gate!r}"
-                    )
+        _check_intervals("fades_ms", self.fades_ms, len(anchors), ("start", "end"), "m/s")
+        gates = self.speed_gates_kmh
+        _check_intervals(
+            "speed_gates_kmh", gates, len(anchors), ("open_below", "shut_above"), "km/h"
+        )
+        if gates is not None:
+            # The share a gated expert gives up goes to the ungated ones of its route.
             lines: tuple[str | None, ...] = ROUTES if self.routes is not None else (None,)
             for line in lines:
-                members = (
-                    self.experts_for(line == "bridge")
-                    if line is not None
-                    else list(range(len(anchors)))
-                )
+                members = self.experts_for(line == "bridge")  # every expert without routes
                 if members and all(gates[i] is not None for i in members):
-                    where = f" on the {line} route" if line is not None else ""
+                    where = "" if line is None else f" on the {line} route"
                     raise ValueError(
                         f"schedule speed_gates_kmh: every expert{where} is gated; the share a "
                         f"gated expert gives up goes to the ungated ones, so one must have no "
@@ -275,6 +237,39 @@ def _hats(wind_ms: FloatArray, anchors: FloatArray) -> FloatArray:
     beyond the ends; one anchor: 1 everywhere)."""
     eye = np.eye(anchors.size)
     return np.stack([np.interp(wind_ms, anchors, eye[j]) for j in range(anchors.size)], axis=-1)
+
+
+INTERVAL_TOPS = {"m/s": float(WIND_GRID_MS[-1]), "km/h": MAX_GATE_KMH}
+
+
+def _check_intervals(
+    name: str, values: object, count: int, labels: tuple[str, str], unit: str
+) -> None:
+    """``values``: None, or a tuple of ``count`` entries, each None or ``(lo, hi)`` with
+    ``0 <= lo < hi <= top`` (the fades' winds, the speed gates' speeds); else a ValueError that
+    names the parameter and its range."""
+    if values is None:
+        return
+    lo_name, hi_name = labels
+    if not isinstance(values, tuple) or len(values) != count:
+        raise ValueError(
+            f"schedule {name} must be a tuple of one ({lo_name}, {hi_name}) or None per expert "
+            f"({count}), got {values!r}"
+        )
+    top = INTERVAL_TOPS[unit]
+    for pair in values:
+        if pair is None:
+            continue
+        if (
+            not isinstance(pair, tuple)
+            or len(pair) != 2
+            or not all(_real(v) for v in pair)
+            or not 0.0 <= float(pair[0]) < float(pair[1]) <= top
+        ):
+            raise ValueError(
+                f"schedule {name} must each be None or ({lo_name}, {hi_name}) with "
+                f"0 <= {lo_name} < {hi_name} <= {top:g} {unit}, got {pair!r}"
+            )
 
 
 def _real(value: object) -> bool:

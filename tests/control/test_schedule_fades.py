@@ -9,7 +9,7 @@ import pytest
 
 from maglev_env.config import TaskConfig
 from maglev_env.control.schedule import ScheduledController, ScheduleSpec, WindSchedule
-from tests.controllers import Constant
+from tests.controllers import Constant, obs_at_wind
 
 
 @pytest.mark.parametrize(
@@ -54,17 +54,6 @@ def test_the_gain_is_one_below_zero_above_and_linear_between() -> None:
     np.testing.assert_allclose(gains[:, 1], [1.0, 1.0, 0.75, 0.5, 0.25, 0.0, 0.0])
 
 
-def _obs_at_wind(sched: WindSchedule, wind_ms: float, speed_kmh: float = 100.0) -> np.ndarray:
-    """An observation whose estimated rolling moment is the quasi-steady one of ``wind_ms``."""
-    start, _, scale = sched.layout.slices["est_wind"]
-    s0, _, s_scale = sched.layout.slices["speed"]
-    obs = np.zeros(sched.layout.size)
-    obs[s0] = speed_kmh / s_scale
-    moment = sched.aero.forces(np.array([wind_ms]), np.array([speed_kmh / 3.6]))[0, 2]
-    obs[start + 2] = moment / scale
-    return obs
-
-
 def test_a_faded_expert_hands_its_share_to_the_passive_suspension() -> None:
     # One expert alone (a route's one expert) at +0.8, fading over 10-20 m/s: at an estimated
     # 15 m/s it acts at half strength, at 25 m/s not at all; the blend of two does not hand the
@@ -74,11 +63,9 @@ def test_a_faded_expert_hands_its_share_to_the_passive_suspension() -> None:
     for wind, expected in ((0.0, 0.8), (15.0, 0.4), (25.0, 0.0)):
         sched = WindSchedule(cfg, alone)
         ctrl = ScheduledController([Constant(0.8)], sched)
-        np.testing.assert_allclose(ctrl.act(_obs_at_wind(sched, wind)), expected, atol=1e-3)
+        np.testing.assert_allclose(ctrl.act(obs_at_wind(sched, wind)), expected, atol=1e-3)
     pair = ScheduleSpec((0.0, 30.0), 1.0, None, ((10.0, 20.0), None))
     sched = WindSchedule(cfg, pair)
     ctrl = ScheduledController([Constant(0.8), Constant(-0.6)], sched)
     # At 15 m/s the hat weights are 0.5 / 0.5; the first expert's half is faded by half.
-    np.testing.assert_allclose(
-        ctrl.act(_obs_at_wind(sched, 15.0)), 0.5 * 0.4 - 0.5 * 0.6, atol=2e-3
-    )
+    np.testing.assert_allclose(ctrl.act(obs_at_wind(sched, 15.0)), 0.5 * 0.4 - 0.5 * 0.6, atol=2e-3)

@@ -9,7 +9,7 @@ import pytest
 
 from maglev_env.config import TaskConfig
 from maglev_env.control.schedule import ScheduledController, ScheduleSpec, WindSchedule
-from tests.controllers import Constant
+from tests.controllers import Constant, obs_at_wind
 
 
 @pytest.mark.parametrize(
@@ -69,16 +69,6 @@ def test_the_gated_share_goes_to_the_ungated_experts_by_the_wind() -> None:
     np.testing.assert_array_equal(sched.weights(winds), bare.weights(winds, speeds))
 
 
-def _obs(sched: WindSchedule, wind_ms: float, speed_kmh: float) -> np.ndarray:
-    start, _, scale = sched.layout.slices["est_wind"]
-    s0, _, s_scale = sched.layout.slices["speed"]
-    obs = np.zeros(sched.layout.size)
-    obs[s0] = speed_kmh / s_scale
-    moment = sched.aero.forces(np.array([wind_ms]), np.array([speed_kmh / 3.6]))[0, 2]
-    obs[start + 2] = moment / scale
-    return obs
-
-
 def test_the_controller_reads_the_measured_speed_for_the_gate() -> None:
     # A route's two bridge experts: +0.8 ungated at 0 m/s, -0.6 at 16 m/s gated over 80-100
     # km/h. In 20 m/s the gated expert acts alone at 60 km/h and not at all at 120 km/h.
@@ -87,4 +77,4 @@ def test_the_controller_reads_the_measured_speed_for_the_gate() -> None:
     for speed, expected in ((60.0, -0.6), (90.0, 0.5 * 0.8 - 0.5 * 0.6), (120.0, 0.8)):
         sched = WindSchedule(cfg, spec)
         ctrl = ScheduledController([Constant(0.8), Constant(-0.6)], sched)
-        np.testing.assert_allclose(ctrl.act(_obs(sched, 20.0, speed)), expected, atol=2e-3)
+        np.testing.assert_allclose(ctrl.act(obs_at_wind(sched, 20.0, speed)), expected, atol=2e-3)

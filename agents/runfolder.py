@@ -110,6 +110,7 @@ CONTROLLER_ENV_KEYS = (
     "control_dt",
     "estimator_deck",
     "deck_observer",
+    "estimator_settle_s",
 )
 LOCK_SUFFIX = ".lock"
 PROG = "python -m agents.runfolder"

@@ -4,7 +4,8 @@
 
 A *plan* (YAML) names the hyperparameter file and environment of the experts, the changes that
 make each one (``set``: train.py's ``--set`` keys, e.g. the training winds and the evaluation
-crossings), the wind each is for (``anchor_ms``) and, optionally, the winds over which its
+crossings; a plan-level ``set`` is every expert's, before the expert's own), the wind each is
+for (``anchor_ms``) and, optionally, the winds over which its
 action fades to zero above its envelope (``fade_ms: [start, end]``, m/s:
 :attr:`~maglev_env.control.schedule.ScheduleSpec.fades_ms`; the fade does not enter training).
 An expert with ``candidates: K`` trains K runs with different seeds and keeps the one that
@@ -99,6 +100,7 @@ PLAN_KEYS = (
     "total_timesteps",
     "scenarios",
     "validation_crossings",
+    "set",
 )
 EXPERT_KEYS = ("name", "anchor_ms", "set", "route", "fade_ms", "speed_gate_kmh", "candidates")
 MAX_CANDIDATES = 16
@@ -145,6 +147,7 @@ class Plan:
     scenarios: str | None = None  # the benchmark after training (default: every expert's eval)
     text: str = ""
     validation_crossings: int = DEFAULT_VALIDATION_CROSSINGS
+    overrides: dict[str, Any] = field(default_factory=dict)  # every expert's, before its own
 
 
 def load_plan(path: str | Path) -> Plan:
@@ -201,6 +204,9 @@ def load_plan(path: str | Path) -> Plan:
         experts.append(Expert(name, item["anchor_ms"], dict(overrides), route, fade, k_cand, gate))
     if len({e.name for e in experts}) != len(experts):
         raise ValueError(f"schedule plan {path}: expert names must differ")
+    common = data.get("set") or {}
+    if not isinstance(common, Mapping):
+        raise ValueError(f"schedule plan {path}: set must be a mapping, got {common!r}")
     raw_schedule = dict(data.get("schedule") or {})
     raw_schedule["anchors_ms"] = [e.anchor_ms for e in experts]
     if any(e.route is not None for e in experts):
@@ -247,6 +253,7 @@ def load_plan(path: str | Path) -> Plan:
         scenarios=scenarios,
         text=text,
         validation_crossings=crossings,
+        overrides=dict(common),
     )
 
 
@@ -265,9 +272,10 @@ def _whole(value: Any) -> bool:
 
 def expert_args(plan: Plan, expert: Expert, base: Any, out: Path, j: int = 0) -> Any:
     """The TrainArgs of candidate ``j`` of one expert: ``base`` (the command line's) with the
-    plan's environment, hyperparameter file and the expert's overrides after the command
-    line's ``--set``, and the candidate's seed (:func:`agents.candidates.candidate_seed`)."""
-    overrides = {**base.overrides, **expert.overrides}
+    plan's environment, hyperparameter file, the plan's ``set`` and the expert's overrides
+    after the command line's ``--set`` (the expert's last), and the candidate's seed
+    (:func:`agents.candidates.candidate_seed`)."""
+    overrides = {**base.overrides, **plan.overrides, **expert.overrides}
     steps = base.total_timesteps if base.total_timesteps is not None else plan.total_timesteps
     return replace(
         base,

@@ -26,6 +26,7 @@ CONTROL_MODES = ("heave", "heave+guidance")
 # MaglevGround-v0); the TaskConfig defaults are those of the current version.
 V0_REWARD = {"w_gap": 0.5, "w_effort": 0.05}
 OBSERVATION_MODES = ("sensors", "full", "estimate")
+MAX_ESTIMATOR_SETTLE_S = 600.0  # TaskConfig.estimator_settle_s
 
 # Observation channels: (scale that brings the channel to order one, measuring range in the
 # same physical unit). Sensors saturate at their range, as real ones do; the gap range is the
@@ -99,6 +100,18 @@ class TaskConfig:
             vehicle's descent with the sagging deck for suspension motion. Meant for the
             bridge; on the rigid guideway it is allowed but pointless (a state nothing
             excites, which costs LQG 10 % of Wk there).
+        estimator_settle_s: how long (s) the on-board Kalman filters (the "estimate"
+            observation's and the LQG controllers') have run on a crossing's first sensor
+            frame when the crossing starts, in [0, 600]. 0 (default): a zero prior, so the
+            first update takes the first frame alone and the disturbance estimates (the wind
+            loads among them) rise from zero over the first seconds (the schedule's wind
+            estimate passes 5 m/s some 1.2 s into a 10 m/s crossing). T > 0: the first update
+            is the filter's state after T / control_dt updates on that frame repeated, from
+            zero (:meth:`maglev_env.estimation.KalmanFilter.settle_maps`). The crossing starts
+            with the vehicle at rest in its static equilibrium under the loads at t = 0 (the
+            engine's static solve), which is the frame a vehicle standing in those conditions
+            would read; so this is the filter of a vehicle that has ridden in the same wind
+            before the crossing. Only the vehicle's own first frame is used.
         deck_observer: append to the "estimate" observation the on-board observer of the
             deck's motion (:mod:`maglev_env.deck`: the bridge's modal equations driven by the
             vehicle's own magnet forces, from the measured gaps, gap rates and applied
@@ -178,6 +191,7 @@ class TaskConfig:
     estimator_speed_kmh: float = 100.0
     estimator_wind_speed: float = 20.0
     estimator_deck: bool = False
+    estimator_settle_s: float = 0.0
     deck_observer: bool = False
     suspension: str = "linear"
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
@@ -253,6 +267,7 @@ class TaskConfig:
         for name, value, lo, hi in (
             ("estimator_speed_kmh", self.estimator_speed_kmh, MIN_SPEED_KMH, MAX_SPEED_KMH),
             ("estimator_wind_speed", self.estimator_wind_speed, 0.0, wmax),
+            ("estimator_settle_s", self.estimator_settle_s, 0.0, MAX_ESTIMATOR_SETTLE_S),
         ):
             if not (is_number(value) and math.isfinite(value) and lo <= value <= hi):
                 raise ValueError(f"{name} must be a number in [{lo:g}, {hi:g}], got {value!r}")
@@ -290,6 +305,11 @@ class TaskConfig:
             g0 = self.simulation.ems.guidance.magnet.nominal_gap_m
             return min(self.lateral_gap_limit_m, g0)
         return self.lateral_gap_limit_m
+
+    @property
+    def estimator_settle_steps(self) -> int:
+        """``estimator_settle_s`` in filter updates (at least 1: the first frame's own)."""
+        return max(1, round(self.estimator_settle_s / self.control_dt))
 
     @property
     def substeps(self) -> int:

@@ -254,6 +254,32 @@ class KalmanFilter:
     def spectral_radius(self) -> float:
         return float(np.max(np.abs(self.eigenvalues)))
 
+    def settle_maps(self, steps: int) -> tuple[FloatArray, FloatArray]:
+        """(G_y, G_p): the filter's state after ``steps`` updates from zero on one frame
+        repeated, x_N = G_y y + G_p a (``TaskConfig.estimator_settle_s``).
+
+        With Phi = (I - L C) A each update is x+ = Phi x + L y + ((I - L C) B - L D) a, so
+        x_N = S_N (L y + ((I - L C) B - L D) a), S_N = I + Phi + ... + Phi^(N-1); N = 1 is
+        the zero prior's first update. The sum, not its limit (I - Phi)^-1: the filter has
+        error modes that decay over hundreds of seconds (the rail states' 0.05 Hz leak and
+        nearly unobservable slow modes), along which the limit is ill-conditioned and far
+        from anything a crossing reaches.
+        """
+        if not (isinstance(steps, int) and steps >= 1):
+            raise ValueError(f"steps must be an integer >= 1, got {steps!r}")
+        n = self.a.shape[0]
+        i_lc = np.eye(n) - self.gain @ self.c
+        phi = i_lc @ self.a
+        total, power = np.zeros((n, n)), np.eye(n)
+        # Binary powers: S_2m = S_m + Phi^m S_m, S_m+1 = I + Phi S_m.
+        for bit in bin(steps)[2:]:
+            total = total + power @ total
+            power = power @ power
+            if bit == "1":
+                total = np.eye(n) + phi @ total
+                power = phi @ power
+        return total @ self.gain, total @ (i_lc @ self.b - self.gain @ self.d)
+
 
 # Measurement noise floors (standard deviations, physical units) on top of the env's
 # sensor_noise_std: they stand for what the linear model leaves out (bogie accelerations
@@ -427,6 +453,13 @@ class StateEstimator:
         self._y_take = _as_slice(self._y_cols)
         self._p_take = _as_slice(self._p_cols)
         self.state = np.zeros((batch, kf.a.shape[0]))
+        # estimator_settle_s > 0: members whose next update is the filter settled on their
+        # first frame (row-vector maps of KalmanFilter.settle_maps).
+        self.settle = config.estimator_settle_steps > 1
+        self._fresh = np.zeros(batch, dtype=bool)
+        if self.settle:
+            g_y, g_p = kf.settle_maps(config.estimator_settle_steps)
+            self._g_y, self._g_p = g_y.T.copy(), g_p.T.copy()
         m = kf.model
         blocks = [m.index(block) for _, block, _, _ in ESTIMATE_GROUPS]
         self._cols = np.concatenate([np.arange(b.start, b.stop) for b in blocks])
@@ -449,8 +482,11 @@ class StateEstimator:
 
     def reset(self, members: IndexArray) -> None:
         """Start the filter of ``members`` afresh: a zero prior, so that the first update (with
-        the zero previous action of an episode start) takes the measurement alone."""
+        the zero previous action of an episode start) takes the measurement alone; with
+        ``estimator_settle_s`` the first update is the filter settled on the first frame."""
         self.state[members] = 0.0
+        if self.settle:
+            self._fresh[members] = True
 
     def update(self, frames: FloatArray, members: IndexArray | None = None) -> FloatArray:
         """Advance the filters of ``members`` (default all) with their new sensor frames
@@ -463,6 +499,13 @@ class StateEstimator:
         else:
             x = self.state[members] @ self._m_x + prev @ self._m_p + y @ self._m_y
             self.state[members] = x
+        if self.settle and self._fresh.any():
+            rows = np.arange(self.state.shape[0]) if members is None else np.asarray(members)
+            fresh = self._fresh[rows]
+            if fresh.any():
+                x[fresh] = y[fresh] @ self._g_y + prev[fresh] @ self._g_p
+                self.state[rows[fresh]] = x[fresh]
+                self._fresh[rows[fresh]] = False
         # np.minimum / np.maximum: np.clip's result in about half its time.
         return np.minimum(np.maximum(x[:, self._cols] / self._scale, self._low), self.limit)
 

@@ -64,6 +64,7 @@ from .config import (  # noqa: F401 - re-exported
     GAP_SCALE_M,
     GYRO,
     LATERAL_GAP,
+    MAX_ESTIMATOR_SETTLE_S,
     OBSERVATION_MODES,
     V0_REWARD,
     VEHICLE_DISP,

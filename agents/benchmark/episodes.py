@@ -285,6 +285,8 @@ def _env_kwargs(
     base: Mapping[str, Any], spec: ControllerSpec, scenario: Scenario
 ) -> dict[str, Any]:
     kwargs = {**base, **spec.env_kwargs, **scenario.env_kwargs()}
+    if "estimator_settle_s" in base:  # how every crossing starts: the same for every controller
+        kwargs["estimator_settle_s"] = base["estimator_settle_s"]
     return {k: tuple(v) if isinstance(v, list) else v for k, v in kwargs.items()}
 
 

@@ -133,6 +133,7 @@ def benchmark(
     """
     base = _base_env_kwargs(episodes, scenarios, env_kwargs, run_past_band_exit)
     specs = list(controllers)
+    _common_estimator_settle(base, specs)
     if not any(s.name == "passive" for s in specs):
         specs.insert(0, passive_spec())
     out_path = Path(out) if out is not None else None
@@ -183,6 +184,24 @@ def _base_env_kwargs(
         raise BenchmarkError(f"env_kwargs must not set {sorted(bad)}: scenarios set them")
     base.setdefault("terminate_on_band_exit", not run_past_band_exit)
     return base
+
+
+def _common_estimator_settle(base: dict[str, Any], specs: Sequence[ControllerSpec]) -> None:
+    """Every controller's crossings start alike (``TaskConfig.estimator_settle_s``): as given
+    in ``env_kwargs``, else as the trained controllers were trained (they must agree), else
+    the default; written into ``base``."""
+    key = "estimator_settle_s"
+    if key in base:
+        return
+    given = [(s.name, float(s.env_kwargs[key])) for s in specs if key in s.env_kwargs]
+    if len({value for _, value in given}) > 1:
+        listed = ", ".join(f"{name}: {value:g} s" for name, value in given)
+        raise BenchmarkError(
+            f"controllers trained with different estimator_settle_s ({listed}): choose one "
+            f"for every controller (--estimator-settle)"
+        )
+    if given:
+        base[key] = given[0][1]
 
 
 def _run_scenario(
@@ -410,7 +429,27 @@ def _parser() -> argparse.ArgumentParser:
         help="the vertical primary suspension of every environment: linear (the paper's "
         "spring and dashpot, default) or ems (the nonlinear magnets, docs/ems.md)",
     )
+    p.add_argument(
+        "--estimator-settle",
+        type=float,
+        default=None,
+        metavar="S",
+        help="every controller's on-board Kalman filters start a crossing settled S seconds "
+        "on its first sensor frame (TaskConfig.estimator_settle_s, 0-600); default: as the "
+        "trained controllers were trained (they must agree), else 0",
+    )
     return p
+
+
+def _cli_env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """The options of every environment given on the command line; the defaults are left
+    out, so that the recorded options stay as they were before each option."""
+    kwargs: dict[str, Any] = {}
+    if args.suspension != "linear":
+        kwargs["suspension"] = args.suspension
+    if args.estimator_settle is not None:
+        kwargs["estimator_settle_s"] = args.estimator_settle
+    return kwargs
 
 
 def _scenarios_of(args: argparse.Namespace) -> list[Scenario]:
@@ -479,7 +518,7 @@ def _run(
             command=" ".join([prog, *argv_list]),
             log=lambda msg: print(msg, file=sys.stderr),
             # The default leaves the recorded options as they were before the option.
-            env_kwargs={} if args.suspension == "linear" else {"suspension": args.suspension},
+            env_kwargs=_cli_env_kwargs(args),
         )
     except BenchmarkError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)

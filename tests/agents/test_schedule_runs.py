@@ -3,6 +3,7 @@ scheduled training and the benchmark of its result."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -40,11 +41,35 @@ def test_the_main_job_plan_loads() -> None:
         ),
         ({"seeds": [0, 1]}, "unknown key"),
         ({"total_timesteps": 0}, "total_timesteps must be an integer >= 1"),
+        ({"set": ["env_kwargs.wind_speed"]}, "set must be a mapping"),
     ],
 )
 def test_bad_plans_name_the_key(tmp_path: Path, changes: dict[str, Any], match: str) -> None:
     with pytest.raises(ValueError, match=match):
         load_plan(wind_plan(tmp_path, **changes))
+
+
+def test_a_plans_set_is_every_experts_before_its_own(tmp_path: Path) -> None:
+    from agents.scheduled import expert_args
+    from agents.training.config import TrainArgs
+
+    common = {"env_kwargs.estimator_settle_s": 10.0, "env_kwargs.w_gap": 0.02}
+    plan = load_plan(wind_plan(tmp_path, set=common))
+    windy = plan.experts[1]
+    plan = replace(
+        plan,
+        experts=(
+            plan.experts[0],
+            replace(windy, overrides={**windy.overrides, "env_kwargs.w_gap": 0.05}),
+        ),
+    )
+    base = TrainArgs(overrides={"env_kwargs.w_gap": 0.03, "n_epochs": 3})  # the command line's
+    calm, windy_args = (expert_args(plan, e, base, tmp_path) for e in plan.experts)
+    for args in (calm, windy_args):
+        assert args.overrides["env_kwargs.estimator_settle_s"] == 10.0
+        assert args.overrides["n_epochs"] == 3
+    assert calm.overrides["env_kwargs.w_gap"] == 0.02  # the plan's over the command line's
+    assert windy_args.overrides["env_kwargs.w_gap"] == 0.05  # the expert's over the plan's
 
 
 def _record(folder: Path, experts: list[dict[str, Any]]) -> None:

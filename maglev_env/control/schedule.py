@@ -10,7 +10,9 @@ its ride and gap designs):
 
 (below the first anchor the first expert acts alone, above the last the last one). f_k is 1
 unless the expert has a fade (``ScheduleSpec.fades_ms``): above the winds it was made for, its
-action falls linearly to zero, the passive suspension. An expert may also have a speed gate
+action falls linearly to zero, the passive suspension. Behind a shield the guard's authority
+falls with it (:attr:`ScheduledController.active_share`), so that a wholly faded expert is the
+passive vehicle, not the passive vehicle behind the guard. An expert may also have a speed gate
 (``ScheduleSpec.speed_gates_kmh``): above a measured running speed its share w_k closes
 linearly and goes to the ungated experts of its route, blended among themselves by the wind
 (:meth:`WindSchedule.weights`): the two-dimensional schedule of the scheduled LQG
@@ -401,14 +403,21 @@ class ScheduledController:
         self.schedule = schedule
         self.name = name
         self.last_weights: FloatArray | None = None
+        # The part of the blend its experts still hold after their fades (B,), per member:
+        # a shield guards that part only (maglev_env.control.shield, ``authority``).
+        self.active_share: FloatArray | None = None
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         batch, single = as_batch(np.asarray(obs, dtype=np.float64), self.schedule.layout)
         wind = self.schedule.update(batch)
         # A faded expert hands its share to the passive suspension (zero action), not to the
         # other experts: beyond its envelope no expert of the blend is trusted more for it.
-        weights = self.schedule.weights(wind, self.schedule.speed_kmh) * self.schedule.gains(wind)
+        shares = self.schedule.weights(wind, self.schedule.speed_kmh)
+        gains = self.schedule.gains(wind)
+        weights = shares * gains
         self.last_weights = weights
+        # 1 - sum_k w_k (1 - f_k): exactly 1 where no expert is faded.
+        self.active_share = 1.0 - (shares * (1.0 - gains)).sum(axis=1)
         actions = [np.asarray(e.act(obs), dtype=np.float64) for e in self.experts]
         stacked = np.stack([a.reshape(batch.shape[0], -1) for a in actions], axis=1)
         out = np.einsum("bk,bka->ba", weights, stacked)

@@ -145,8 +145,12 @@ class Shield:
             gap = np.hstack([gap, self.layout.get(frame, "lat_gap")])
         return gap * self.inv_limits
 
-    def filter(self, obs: np.ndarray, action: np.ndarray) -> np.ndarray:
-        """The applied action for the controller's ``action`` on the observation ``obs``."""
+    def filter(
+        self, obs: np.ndarray, action: np.ndarray, authority: np.ndarray | None = None
+    ) -> np.ndarray:
+        """The applied action for the controller's ``action`` on the observation ``obs``;
+        ``authority`` (B,), in [0, 1], scales the guard's share: the part of the controller
+        still acting (a wind schedule's experts after their fades), None for all of it."""
         x = np.asarray(obs, dtype=np.float64)
         single = x.ndim == 1
         x2 = x[None, :] if single else x
@@ -157,6 +161,8 @@ class Shield:
         if self.peak.shape != (x2.shape[0],):
             self.peak = np.zeros(x2.shape[0])
         self.peak, self.beta = self.envelope.update(self.peak, self._relative_gaps(x2))
+        if authority is not None:
+            self.beta = self.beta * np.asarray(authority, dtype=np.float64).reshape(-1)
         out = (1.0 - self.beta[:, None]) * a + self.beta[:, None] * a_guard
         out = np.clip(out, -1.0, 1.0).astype(np.float32)
         return out[0] if single else out
@@ -170,7 +176,11 @@ class ShieldedController:
         self.name = name or f"{controller.name}+shield"
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        return self.shield.filter(obs, self.controller.act(obs))
+        action = self.controller.act(obs)
+        # A wind schedule's faded experts hand their share to the passive suspension, the
+        # guard's share included (maglev_env.control.schedule, ``active_share``).
+        authority = getattr(self.controller, "active_share", None)
+        return self.shield.filter(obs, action, authority)
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         self.controller.reset(mask)

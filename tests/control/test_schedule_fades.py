@@ -69,3 +69,44 @@ def test_a_faded_expert_hands_its_share_to_the_passive_suspension() -> None:
     ctrl = ScheduledController([Constant(0.8), Constant(-0.6)], sched)
     # At 15 m/s the hat weights are 0.5 / 0.5; the first expert's half is faded by half.
     np.testing.assert_allclose(ctrl.act(obs_at_wind(sched, 15.0)), 0.5 * 0.4 - 0.5 * 0.6, atol=2e-3)
+
+
+def _near_the_band(sched: WindSchedule, wind: float, config: TaskConfig) -> np.ndarray:
+    """``obs_at_wind`` with one gap at the band's edge, where a shield's guard acts alone."""
+    obs = obs_at_wind(sched, wind)
+    start, _, scale = sched.layout.slices["gap"]
+    obs[start + 3] = -config.gap_limit_m / scale
+    return obs
+
+
+def test_a_shield_guards_only_the_share_its_faded_experts_still_hold() -> None:
+    from maglev_env.control.shield import Shield, ShieldedController
+
+    cfg = TaskConfig(observation="estimate", on_bridge=False)
+    spec = ScheduleSpec((0.0,), 1.0, ("ground",), ((10.0, 20.0),))
+    out, shares, betas = {}, {}, {}
+    for wind in (0.0, 15.0, 25.0):
+        sched = WindSchedule(cfg, spec)
+        inner = ScheduledController([Constant(0.8)], sched)
+        ctrl = ShieldedController(inner, Shield(cfg))
+        out[wind] = ctrl.act(_near_the_band(sched, wind, cfg))
+        shares[wind], betas[wind] = float(inner.active_share[0]), float(ctrl.shield.beta[0])
+    assert shares == pytest.approx({0.0: 1.0, 15.0: 0.5, 25.0: 0.0}, abs=2e-3)
+    assert betas == pytest.approx({0.0: 1.0, 15.0: 0.5, 25.0: 0.0}, abs=2e-3)
+    # Wholly faded: the passive vehicle, not the passive vehicle behind the guard.
+    np.testing.assert_array_equal(out[25.0], 0.0)
+    assert np.abs(out[0.0]).max() > 0.0 and not np.allclose(out[0.0], 0.8)  # the guard's
+
+
+def test_without_a_fade_the_shield_keeps_its_whole_authority_to_the_bit() -> None:
+    from maglev_env.control.shield import Shield, ShieldedController
+
+    cfg = TaskConfig(observation="estimate", on_bridge=False)
+    sched = WindSchedule(cfg, ScheduleSpec((0.0, 5.0), 1.0))
+    inner = ScheduledController([Constant(0.8), Constant(-0.3)], sched)
+    obs = _near_the_band(sched, 2.7, cfg)
+    ctrl = ShieldedController(inner, Shield(cfg))
+    applied = ctrl.act(obs)
+    assert inner.active_share is not None and inner.active_share[0] == 1.0  # exactly
+    plain = Shield(cfg)
+    np.testing.assert_array_equal(applied, plain.filter(obs, inner.act(obs)))

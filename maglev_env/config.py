@@ -100,18 +100,22 @@ class TaskConfig:
             vehicle's descent with the sagging deck for suspension motion. Meant for the
             bridge; on the rigid guideway it is allowed but pointless (a state nothing
             excites, which costs LQG 10 % of Wk there).
-        estimator_settle_s: how long (s) the on-board Kalman filters (the "estimate"
-            observation's and the LQG controllers') have run on a crossing's first sensor
-            frame when the crossing starts, in [0, 600]. 0 (default): a zero prior, so the
-            first update takes the first frame alone and the disturbance estimates (the wind
-            loads among them) rise from zero over the first seconds (the schedule's wind
-            estimate passes 5 m/s some 1.2 s into a 10 m/s crossing). T > 0: the first update
-            is the filter's state after T / control_dt updates on that frame repeated, from
-            zero (:meth:`maglev_env.estimation.KalmanFilter.settle_maps`). The crossing starts
-            with the vehicle at rest in its static equilibrium under the loads at t = 0 (the
+        estimator_settle_s: how long (s) the "estimate" observation's Kalman filter has run
+            on a crossing's first sensor frame when the crossing starts, in [0, 600]. 0
+            (default): a zero prior, so the first update takes the first frame alone and the
+            disturbance estimates (the wind loads among them) rise from zero over the first
+            seconds (the wind schedule's estimate passes 5 m/s some 1.2 s into a 10 m/s
+            crossing). T > 0: the first update is the filter's state after T / control_dt
+            updates on that frame repeated, from zero
+            (:meth:`maglev_env.estimation.KalmanFilter.settle_maps`). The crossing starts with
+            the vehicle at rest in its static equilibrium under the loads at t = 0 (the
             engine's static solve), which is the frame a vehicle standing in those conditions
-            would read; so this is the filter of a vehicle that has ridden in the same wind
-            before the crossing. Only the vehicle's own first frame is used.
+            would read; so this is the estimate of a vehicle that has ridden in the same wind
+            before the crossing, from its own first frame only. The LQG controllers' own
+            filters keep their zero start: settled, the LQR law applies at once the steady
+            force of the estimated loads to a vehicle that starts at the passive equilibrium,
+            a kick (ground:76:17, LQG: 14 % of the crossing's Wk energy more in its first
+            second).
         deck_observer: append to the "estimate" observation the on-board observer of the
             deck's motion (:mod:`maglev_env.deck`: the bridge's modal equations driven by the
             vehicle's own magnet forces, from the measured gaps, gap rates and applied

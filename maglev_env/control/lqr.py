@@ -535,9 +535,6 @@ class LQGController(_LQRBase):
         }
         super().__init__(config, scales, ride_scales, blend_band, blend_tau_s, name)
         self.kf = design_kalman(config, noise_scale)
-        # estimator_settle_s: a crossing's first update is the filter settled on its frame.
-        steps = config.estimator_settle_steps
-        self._settle = self.kf.settle_maps(steps) if steps > 1 else None
         names = ["gap", "gap_rate"]
         if self.layout.guidance:
             names += ["lat_gap", "lat_gap_rate"]
@@ -564,9 +561,6 @@ class LQGController(_LQRBase):
         prior = np.where(started, s["x"] @ kf.a.T + prev @ kf.b.T, 0.0)
         innovation = y - prior @ kf.c.T - prev @ kf.d.T
         s["x"] = prior + innovation @ kf.gain.T
-        if self._settle is not None and not started.all():
-            g_y, g_p = self._settle
-            s["x"] = np.where(started, s["x"], y @ g_y.T + prev @ g_p.T)
         est = s["x"]
         m = kf.model
         return self._control(

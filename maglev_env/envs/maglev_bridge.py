@@ -217,7 +217,7 @@ class MaglevBridgeEnv(gym.Env[np.ndarray, np.ndarray]):
     | observation | "sensors" | "sensors", "full" or "estimate" (sensors + on-board estimate) |
     | estimator_speed_kmh, estimator_wind_speed | 100, 20 | design point of the "estimate" filter |
     | estimator_deck | False | the on-board filter models the deck's deflection (bridge) |
-    | estimator_settle_s | 0.0 | on-board filters start settled this long on the first frame (s) |
+    | estimator_settle_s | 0.0 | the "estimate" filter starts settled this long on frame 1 (s) |
     | sensor_noise_std | 0.0 | noise on the measured channels (scaled units) |
     | history | 1 | frames stacked in the observation |
     | physics_dt | 0.002 | Newmark step (s), must divide control_dt |

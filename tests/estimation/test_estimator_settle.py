@@ -79,19 +79,13 @@ def test_the_default_is_the_zero_start_and_a_bad_time_names_itself() -> None:
             TaskConfig(estimator_settle_s=bad)
 
 
-def test_lqg_starts_its_own_filter_settled_on_the_first_frame() -> None:
+def test_lqg_keeps_its_own_filters_zero_start() -> None:
+    # Its filter's first update is the zero prior's, x = L y, whatever the observation's start.
     config = TaskConfig(observation="sensors", speed_kmh=100.0, wind_speed=20.0)
     settled = LQGController(replace(config, estimator_settle_s=10.0))
-    zero = LQGController(config)
     env = MaglevBridgeEnv(on_bridge=False, speed_kmh=100.0, wind_speed=20.0)
     obs, _ = env.reset(seed=1_000_000)
     settled.act(obs)
-    zero.act(obs)
-    s, z = settled.states.ensure(1)["x"], zero.states.ensure(1)["x"]
     frame = obs[None].astype(np.float64)  # as the controller reads it
     y = np.hstack([settled.layout.get(frame, k) for k in settled._meas])
-    prev = settled.layout.get(frame, "prev_action")
-    g_y, g_p = settled.kf.settle_maps(1000)
-    np.testing.assert_allclose(s, y @ g_y.T + prev @ g_p.T, rtol=1e-12)
-    np.testing.assert_allclose(z, y @ zero.kf.gain.T, rtol=1e-12)  # the zero prior's update
-    assert not np.allclose(s, z)
+    np.testing.assert_allclose(settled.states.ensure(1)["x"], y @ settled.kf.gain.T, rtol=1e-12)

@@ -1,4 +1,5 @@
-"""Give a scheduled run folder the anchors, fades and speed gates of a plan, without retraining.
+"""Give a scheduled run folder the anchors, fades, speed gates and ``run_with`` of a plan,
+without retraining.
 
     python -m agents.reanchor RUN PLAN
 
@@ -6,8 +7,9 @@ The experts of a wind schedule are trained independently of where the blend hand
 them: the anchors only shape the blend on the vehicle, and an expert's fade (``fade_ms``) only where
 its action falls to zero. So a run trained under an earlier version of a plan can take the
 plan's current anchors and fades: RUN's ``schedule.yml`` gets PLAN's anchor and fade for each
-expert (matched by name; every expert of RUN must be in PLAN and the other way round) and keeps
-its earlier anchors and fades under ``reanchored_from``, written atomically under RUN's lock.
+expert (matched by name; every expert of RUN must be in PLAN and the other way round) and the
+plan's ``run_with`` (how its crossings start), and keeps its earlier ones under
+``reanchored_from``, written atomically under RUN's lock.
 Prints the old and the new anchors; bad input is one line and exit status 2.
 """
 
@@ -75,6 +77,11 @@ def reanchor(run: str | Path, plan: str | Path) -> tuple[list[float], list[float
             ]
         record["schedule"] = schedule
         earlier: dict[str, object] = {"anchors_ms": old, "plan": str(plan)}
+        if record.get("run_with") or spec_plan.run_with:
+            earlier["run_with"] = record.get("run_with")
+        record.pop("run_with", None)
+        if spec_plan.run_with:
+            record["run_with"] = dict(spec_plan.run_with)
         if any(f is not None for f in old_fades):
             earlier["fades_ms"] = old_fades
         if any(g is not None for g in old_gates):

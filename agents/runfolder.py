@@ -57,6 +57,7 @@ from maglev_env.control.shield import ShieldSpec
 from maglev_env.envs import ENV_IDS, env_defaults
 from maglev_env.envs.maglev_bridge import task_config
 from maglev_env.fileio import MARKER, read_marker
+from maglev_env.task import TaskConfig
 
 from .controllers import MODEL_CLASSES, NORMALISER_FILE, ObsNormaliser
 
@@ -472,7 +473,34 @@ def read_schedule(folder: str | os.PathLike[str]) -> tuple[Any, list[tuple[str, 
         spec = ScheduleSpec.parse(schedule)
     except (TypeError, ValueError) as exc:
         raise RunFolderError(f"{path}: {_one_line(exc)}") from None
+    try:
+        check_run_with(data.get("run_with"))
+    except ValueError as exc:
+        raise RunFolderError(f"{path}: {_one_line(exc)}") from None
     return spec, runs, data
+
+
+RUN_WITH_KEYS = ("estimator_settle_s",)
+"""The environment options a schedule may run with apart from those its experts trained with
+(a plan's ``run_with``, the record's): options of how a crossing starts, not of what the
+observation holds."""
+
+
+def check_run_with(value: Any) -> dict[str, Any]:
+    """A plan's or record's ``run_with`` (None: none) as a checked mapping; ValueError naming
+    the key and the allowed ones or the TaskConfig range."""
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ValueError(f"run_with must be a mapping of {list(RUN_WITH_KEYS)}, got {value!r}")
+    unknown = sorted(set(value) - set(RUN_WITH_KEYS))
+    if unknown:
+        raise ValueError(f"run_with: unknown key(s) {unknown} (allowed: {list(RUN_WITH_KEYS)})")
+    try:
+        TaskConfig(**value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"run_with: {exc}") from None
+    return dict(value)
 
 
 # -- the lock ---------------------------------------------------------------------------------

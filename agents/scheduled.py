@@ -5,7 +5,10 @@
 A *plan* (YAML) names the hyperparameter file and environment of the experts, the changes that
 make each one (``set``: train.py's ``--set`` keys, e.g. the training winds and the evaluation
 crossings; a plan-level ``set`` is every expert's, before the expert's own), the wind each is
-for (``anchor_ms``) and, optionally, the winds over which its
+for (``anchor_ms``), optionally the environment options the schedule runs with but its experts
+do not train with (``run_with``: how a crossing starts, ``estimator_settle_s``; recorded in
+``schedule.yml`` and given to every controller of its benchmark), and, optionally, the winds
+over which its
 action fades to zero above its envelope (``fade_ms: [start, end]``, m/s:
 :attr:`~maglev_env.control.schedule.ScheduleSpec.fades_ms`; the fade does not enter training).
 An expert with ``candidates: K`` trains K runs with different seeds and keeps the one that
@@ -62,6 +65,7 @@ from .runfolder import (
     RunFolderError,
     check_creatable,
     check_run,
+    check_run_with,
     hold,
     lock_scope,
     owner_info,
@@ -101,6 +105,7 @@ PLAN_KEYS = (
     "scenarios",
     "validation_crossings",
     "set",
+    "run_with",
 )
 EXPERT_KEYS = ("name", "anchor_ms", "set", "route", "fade_ms", "speed_gate_kmh", "candidates")
 MAX_CANDIDATES = 16
@@ -148,6 +153,7 @@ class Plan:
     text: str = ""
     validation_crossings: int = DEFAULT_VALIDATION_CROSSINGS
     overrides: dict[str, Any] = field(default_factory=dict)  # every expert's, before its own
+    run_with: dict[str, Any] = field(default_factory=dict)  # runfolder.check_run_with
 
 
 def load_plan(path: str | Path) -> Plan:
@@ -204,6 +210,10 @@ def load_plan(path: str | Path) -> Plan:
         experts.append(Expert(name, item["anchor_ms"], dict(overrides), route, fade, k_cand, gate))
     if len({e.name for e in experts}) != len(experts):
         raise ValueError(f"schedule plan {path}: expert names must differ")
+    try:
+        run_with = check_run_with(data.get("run_with"))
+    except ValueError as exc:
+        raise ValueError(f"schedule plan {path}: {exc}") from None
     common = data.get("set") or {}
     if not isinstance(common, Mapping):
         raise ValueError(f"schedule plan {path}: set must be a mapping, got {common!r}")
@@ -254,6 +264,7 @@ def load_plan(path: str | Path) -> Plan:
         text=text,
         validation_crossings=crossings,
         overrides=dict(common),
+        run_with=run_with,
     )
 
 
@@ -504,6 +515,7 @@ def _train_experts(plan: Plan, base: Any, jobs: int, folder: Path, out: Path) ->
         "env_id": plan.env_id,
         "seed": base.seed,
         "schedule": plan.schedule.as_dict(),
+        **({"run_with": dict(plan.run_with)} if plan.run_with else {}),
         "experts": items,
         "scenarios": plan.scenarios,
         # What the command line set over the plan, for every expert.

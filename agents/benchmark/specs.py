@@ -375,7 +375,7 @@ def scheduled_spec(name: str, folder: str | Path, only: str | None = None) -> Co
     its route, with its fade and its shield (not its speed gate: alone, it has no expert to
     hand its share to, so it acts at every speed)."""
     try:
-        schedule, runs, _ = read_schedule(folder)
+        schedule, runs, record = read_schedule(folder)
     except (RunFolderError, OSError) as exc:
         raise BenchmarkError(str(exc)) from None
     if only is not None:
@@ -401,6 +401,8 @@ def scheduled_spec(name: str, folder: str | Path, only: str | None = None) -> Co
     if len(envs) > 1:
         raise BenchmarkError(f"the experts of {folder} differ in their environment options")
     env_kwargs = {**experts[0].env_kwargs, **({"deck_observer": True} if deck else {})}
+    # How its crossings start, where the plan says (checked by read_schedule).
+    env_kwargs.update(record.get("run_with") or {})
     factories = [e.make for e in experts if isinstance(e.make, _SB3Factory)]
     if len(factories) != len(experts):
         raise BenchmarkError(f"the experts of {folder} must be SB3 models")

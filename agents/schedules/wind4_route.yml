@@ -14,13 +14,17 @@
 # (agents/candidates.py). Fast expert settings
 # (agents/hyperparams/ppo_expert_fast.yml), 3M steps per expert. Chosen on the development grid
 # (docs/learning.md, "Route schedules", "Seeds, selection and the bridge expert" and
-# "Candidates on the ground", "Strong wind on the bridge").
+# "Candidates on the ground", "Strong wind on the bridge"). It runs with the on-board estimate's
+# filter settled 10 s on each crossing's first sensor frame (run_with: the estimate of a vehicle
+# that has ridden in the same wind before; its experts train from the zero start, and every
+# controller of its benchmark starts alike): docs/learning.md, "Fades and robustness".
 #   python train.py --schedule agents/schedules/wind4_route.yml --seed 0 --out runs/wind4_route_seed0
 algo: ppo
 env_id: MaglevGround-v1
 config: agents/hyperparams/ppo_expert_fast.yml
 total_timesteps: 3000000
 schedule: {tau_s: 1.0}
+run_with: {estimator_settle_s: 10.0}
 experts:
   - name: calm
     anchor_ms: 0.0

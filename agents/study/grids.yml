@@ -6,3 +6,5 @@
 # drawn when the study ends, is reported beside it.
 development: {n: 24, seed: 1}
 heldout: {n: 24, seed: 8675309}
+# Drawn on 2026-12-24 with secrets.randbelow(2**31), before any learned controller rode it.
+fresh: {n: 24, seed: 1727103425}

@@ -107,3 +107,22 @@ def test_a_run_takes_the_plans_fades_and_speed_gates_and_keeps_its_old_ones(
     spec, _, record = read_schedule(run)
     assert spec.speed_gates_kmh is None and "speed_gate_kmh" not in record["experts"][3]
     assert record["reanchored_from"][-1]["speed_gates_kmh"] == [None, None, None, [80.0, 100.0]]
+
+
+def test_a_run_takes_the_plans_run_with(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    _run(run, [1.0, 3.5, 9.0, 18.0])
+    plan = yaml.safe_load((ROOT / "agents/schedules/wind4.yml").read_text())
+    plan["config"] = str(ROOT / plan["config"])
+    plan["run_with"] = {"estimator_settle_s": 10.0}
+    path = tmp_path / "plan.yml"
+    path.write_text(yaml.safe_dump(plan))
+    assert _call(str(run), str(path))[0] == 0
+    _, _, record = read_schedule(run)
+    assert record["run_with"] == {"estimator_settle_s": 10.0}
+    assert record["reanchored_from"][0]["run_with"] is None  # it had none
+    # A record's run_with is checked as a plan's is.
+    record["run_with"] = {"estimator_settle_s": -1.0}
+    (run / SCHEDULE_FILE).write_text(yaml.safe_dump(record, sort_keys=False))
+    code, _, err = _call(str(run), str(path))
+    assert code == 2 and "estimator_settle_s must be a number in [0, 600]" in err

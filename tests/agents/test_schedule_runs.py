@@ -3,6 +3,7 @@ scheduled training and the benchmark of its result."""
 
 from __future__ import annotations
 
+import shutil
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -42,6 +43,12 @@ def test_the_main_job_plan_loads() -> None:
         ({"seeds": [0, 1]}, "unknown key"),
         ({"total_timesteps": 0}, "total_timesteps must be an integer >= 1"),
         ({"set": ["env_kwargs.wind_speed"]}, "set must be a mapping"),
+        ({"run_with": {"wind_speed": 3.0}}, r"run_with: unknown key\(s\) \['wind_speed'\]"),
+        (
+            {"run_with": {"estimator_settle_s": 601}},
+            r"estimator_settle_s must be a number in \[0, 600\]",
+        ),
+        ({"run_with": 10.0}, "run_with must be a mapping"),
     ],
 )
 def test_bad_plans_name_the_key(tmp_path: Path, changes: dict[str, Any], match: str) -> None:
@@ -70,6 +77,24 @@ def test_a_plans_set_is_every_experts_before_its_own(tmp_path: Path) -> None:
         assert args.overrides["n_epochs"] == 3
     assert calm.overrides["env_kwargs.w_gap"] == 0.02  # the plan's over the command line's
     assert windy_args.overrides["env_kwargs.w_gap"] == 0.05  # the expert's over the plan's
+
+
+def test_a_plans_run_with_goes_into_the_record_and_to_every_controller(tmp_path: Path) -> None:
+    from agents.benchmark import parse_controllers
+
+    plan = load_plan(wind_plan(tmp_path, run_with={"estimator_settle_s": 10.0}))
+    assert plan.run_with == {"estimator_settle_s": 10.0}
+    assert load_plan(wind_plan(tmp_path)).run_with == {}
+    # A record with it: the schedule's spec carries it, so its benchmark's crossings start so.
+    policy = ROOT / "agents" / "pretrained" / "ppo_wind4_route_seed0"
+    run = tmp_path / "run"
+    shutil.copytree(policy, run, symlinks=True)
+    record = yaml.safe_load((run / SCHEDULE_FILE).read_text())
+    record["run_with"] = {"estimator_settle_s": 10.0}
+    (run / SCHEDULE_FILE).write_text(yaml.safe_dump(record, sort_keys=False))
+    pytest.importorskip("stable_baselines3")
+    (spec,) = parse_controllers(f"s={run}")
+    assert spec.env_kwargs["estimator_settle_s"] == 10.0
 
 
 def _record(folder: Path, experts: list[dict[str, Any]]) -> None:

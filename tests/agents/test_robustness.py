@@ -3,8 +3,9 @@
 A coarse grid over the envelope the main job is made for (60-140 km/h, 0-25 m/s, ground and
 bridge), one held-out crossing each: the published main-job policy's blend and each of its
 experts alone as the schedule runs it (on its route, with its fade above its training winds,
-behind its shield), must have a Wk-RMS no higher than the passive vehicle's. Slow (some 5
-minutes):
+behind its shield), must have a Wk-RMS no higher than the passive vehicle's, each as the main
+job runs it (its schedule's ``run_with``: the estimate's filter settled on the first frame, for
+passive too). Slow (some 5 minutes):
 ``pytest -m slow tests/agents/test_robustness.py``.
 """
 
@@ -52,15 +53,17 @@ def test_the_coarse_grid_spans_the_envelope() -> None:
     assert draw_grid(1, 0)[0].speed_kmh[0] >= SPEEDS_KMH[0]  # the same envelope as --grid
 
 
+def test_the_published_main_job_runs_as_its_plan_says() -> None:
+    # Its crossings start with the estimate settled (run_with), as the plan's: the envelope
+    # test below rides it so.
+    from agents.scheduled import load_plan
+
+    _, _, record = read_schedule(MAIN_JOB_POLICY)
+    plan = load_plan(ROOT / "agents" / "schedules" / "wind4_route.yml")
+    assert record["run_with"] == plan.run_with == {"estimator_settle_s": 10.0}
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="in strong wind (15-25 m/s) the main job's calm ground expert alone, faded to zero "
-    "above its training winds, stays up to 0.7 % louder than passive: the LQG shield holds a gap "
-    "the passive vehicle gives up (docs/learning.md, 'Fades and robustness'); strict, so that a "
-    "main job that passes turns this into a failure to remove",
-)
 def test_no_learned_controller_of_the_main_job_is_louder_than_passive(tmp_path: Path) -> None:
     louder = []
     for case in CASES:

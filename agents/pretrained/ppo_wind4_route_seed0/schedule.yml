@@ -37,10 +37,10 @@ experts:
 - name: calm
   anchor_ms: 0.0
   route: ground
+  path: experts/calm
   fade_ms:
   - 8.0
   - 14.0
-  path: experts/calm
 - name: light
   anchor_ms: 1.5
   route: ground
@@ -111,10 +111,10 @@ experts:
 - name: sky
   anchor_ms: 16.0
   route: bridge
+  path: experts/sky
   speed_gate_kmh:
   - 80.0
   - 100.0
-  path: experts/sky
 scenarios: bridge:100:20,bridge:60:0,bridge:140:10,bridge:100:30,ground:100:20,ground:60:0,ground:140:10,ground:100:30,ground:100:0
 command_line:
   overrides: {}
@@ -250,3 +250,31 @@ plan:
         - 25.0
       n_eval_episodes: 12
   scenarios: bridge:100:20,bridge:60:0,bridge:140:10,bridge:100:30,ground:100:20,ground:60:0,ground:140:10,ground:100:30,ground:100:0
+run_with:
+  estimator_settle_s: 10.0
+reanchored_from:
+- anchors_ms:
+  - 0.0
+  - 1.5
+  - 5.0
+  - 18.0
+  - 12.0
+  - 16.0
+  plan: agents/schedules/wind4_route.yml
+  run_with: null
+  fades_ms:
+  - - 8.0
+    - 14.0
+  - null
+  - null
+  - null
+  - null
+  - null
+  speed_gates_kmh:
+  - null
+  - null
+  - null
+  - null
+  - null
+  - - 80.0
+    - 100.0

@@ -261,9 +261,9 @@ class KalmanFilter:
         With Phi = (I - L C) A each update is x+ = Phi x + L y + ((I - L C) B - L D) a, so
         x_N = S_N (L y + ((I - L C) B - L D) a), S_N = I + Phi + ... + Phi^(N-1); N = 1 is
         the zero prior's first update. The sum, not its limit (I - Phi)^-1: the filter has
-        error modes that decay over hundreds of seconds (the rail states' 0.05 Hz leak and
-        nearly unobservable slow modes), along which the limit is ill-conditioned and far
-        from anything a crossing reaches.
+        nearly unobservable error modes that decay over hundreds of seconds (eigenvalues of
+        Phi within 1.3e-5 of 1), along which the limit is ill-conditioned (condition number
+        2.7e18) and far from anything a crossing reaches.
         """
         if not (isinstance(steps, int) and steps >= 1):
             raise ValueError(f"steps must be an integer >= 1, got {steps!r}")

@@ -64,9 +64,9 @@ WIND_GRID_MS = np.linspace(0.0, 60.0, 241)
 
 ROLL = 2  # the rolling moment in ``est_wind`` (side force, lift, roll, yaw moment)
 ROUTES = ("ground", "bridge")
+"""The guideways an expert of a route schedule is trained for (:class:`ScheduleSpec`)."""
 MAX_GATE_KMH = 600.0
 """The highest speed a gate's edges may name (km/h): far above the task's running speeds."""
-"""The guideways an expert of a route schedule is trained for (:class:`ScheduleSpec`)."""
 
 
 @dataclass(frozen=True)

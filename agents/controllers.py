@@ -144,7 +144,7 @@ class SB3Controller:
             ``vecnormalize.pkl``, which is read from the ``.npz`` beside it when there is one
             (see :func:`load_normaliser`). Only the observation statistics are used (clip and
             epsilon as saved).
-        algo: "ppo", "sac", "td3", "tqc" (sb3-contrib) or "sbx_sac" (sbx-rl); None infers
+        algo: "ppo", "sac", "td3", "tqc" or "ars" (sb3-contrib) or "sbx_sac" (sbx-rl); None infers
             it from the file.
         deterministic: use the mean action.
 
@@ -248,12 +248,14 @@ MODEL_CLASSES = {
     "td3": ("stable_baselines3", "TD3"),
     "tqc": ("sb3_contrib", "TQC"),
     "sbx_sac": ("sbx", "SAC"),
+    "ars": ("sb3_contrib", "ARS"),
 }
 _POLICY_MODULES = {
     "sac": "stable_baselines3.sac.policies",
     "td3": "stable_baselines3.td3.policies",
     "tqc": "sb3_contrib.tqc.policies",
     "sbx_sac": "sbx.sac.policies",
+    "ars": "sb3_contrib.ars.policies",
 }
 
 

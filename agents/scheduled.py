@@ -13,7 +13,9 @@ action fades to zero above its envelope (``fade_ms: [start, end]``, m/s:
 :attr:`~maglev_env.control.schedule.ScheduleSpec.fades_ms`; the fade does not enter training).
 An expert with ``candidates: K`` trains K runs with different seeds and keeps the one that
 rides best on validation crossings of its training distribution (:mod:`agents.candidates`;
-``validation_crossings`` in the plan, default 12). Every expert is an ordinary train.py run,
+``validation_crossings`` in the plan, default 12). An expert may name its own ``algo``,
+``config`` (hyperparameter file) and ``total_timesteps`` (the main job's bridge expert is an ARS
+residual among PPO experts). Every expert is an ordinary train.py run,
 in ``OUT/experts/NAME``; they train in parallel worker processes (``jobs``, one thread each), so
 two experts on two cores take about the time of one. ``OUT/schedule.yml`` then records the
 schedule, the experts' folders and the plan; the benchmark (``NAME=OUT``) and
@@ -107,7 +109,18 @@ PLAN_KEYS = (
     "set",
     "run_with",
 )
-EXPERT_KEYS = ("name", "anchor_ms", "set", "route", "fade_ms", "speed_gate_kmh", "candidates")
+EXPERT_KEYS = (
+    "name",
+    "anchor_ms",
+    "set",
+    "route",
+    "fade_ms",
+    "speed_gate_kmh",
+    "candidates",
+    "algo",
+    "config",
+    "total_timesteps",
+)
 MAX_CANDIDATES = 16
 
 
@@ -122,8 +135,10 @@ class Expert:
     acts only there; None: the plan's environment, both routes), its fade (the estimated
     winds (start, end) over which its action falls to zero; None: it acts at every wind), its
     speed gate (the measured speeds (open_below, shut_above) over which its share of the blend
-    goes to the ungated experts of its route; None: every speed; neither enters training) and
-    its number of candidates (training seeds, :mod:`agents.candidates`)."""
+    goes to the ungated experts of its route; None: every speed; neither enters training), its
+    number of candidates (training seeds, :mod:`agents.candidates`), and its own algorithm,
+    hyperparameter file and steps (None: the plan's; an expert with its own algorithm and no
+    file of its own takes that algorithm's default file, agents/hyperparams/ALGO.yml)."""
 
     name: str
     anchor_ms: float
@@ -132,6 +147,9 @@ class Expert:
     fade_ms: tuple[float, float] | None = None
     candidates: int = 1
     speed_gate_kmh: tuple[float, float] | None = None
+    algo: str | None = None
+    config: Path | None = None
+    total_timesteps: int | None = None
 
     def folder(self, j: int = 0) -> str:
         """The folder (under ``experts/``) of candidate ``j``: the name for a lone candidate."""
@@ -207,7 +225,28 @@ def load_plan(path: str | Path) -> Plan:
                 f"schedule plan {path}: experts[{k}].candidates must be an integer in "
                 f"[1, {MAX_CANDIDATES}], got {k_cand!r}"
             )
-        experts.append(Expert(name, item["anchor_ms"], dict(overrides), route, fade, k_cand, gate))
+        own_algo, own_config = item.get("algo"), item.get("config")
+        if own_algo is not None and not isinstance(own_algo, str):
+            raise ValueError(f"{where}.algo must be a string, got {own_algo!r}")
+        if own_config is not None and not isinstance(own_config, str):
+            raise ValueError(f"{where}.config must be a path, got {own_config!r}")
+        own_steps = item.get("total_timesteps")
+        if own_steps is not None and (not _whole(own_steps) or own_steps < 1):
+            raise ValueError(f"{where}.total_timesteps must be an integer >= 1, got {own_steps!r}")
+        experts.append(
+            Expert(
+                name,
+                item["anchor_ms"],
+                dict(overrides),
+                route,
+                fade,
+                k_cand,
+                gate,
+                own_algo,
+                Path(own_config) if own_config is not None else None,
+                own_steps,
+            )
+        )
     if len({e.name for e in experts}) != len(experts):
         raise ValueError(f"schedule plan {path}: expert names must differ")
     try:
@@ -283,16 +322,25 @@ def _whole(value: Any) -> bool:
 
 def expert_args(plan: Plan, expert: Expert, base: Any, out: Path, j: int = 0) -> Any:
     """The TrainArgs of candidate ``j`` of one expert: ``base`` (the command line's) with the
-    plan's environment, hyperparameter file, the plan's ``set`` and the expert's overrides
-    after the command line's ``--set`` (the expert's last), and the candidate's seed
+    plan's environment, the expert's (else the plan's) algorithm, hyperparameter file and steps
+    (the command line's ``--total-timesteps`` before both), the plan's ``set`` and the expert's
+    overrides after the command line's ``--set`` (the expert's last), and the candidate's seed
     (:func:`agents.candidates.candidate_seed`)."""
     overrides = {**base.overrides, **plan.overrides, **expert.overrides}
-    steps = base.total_timesteps if base.total_timesteps is not None else plan.total_timesteps
+    steps = base.total_timesteps
+    if steps is None:
+        steps = (
+            expert.total_timesteps if expert.total_timesteps is not None else plan.total_timesteps
+        )
+    if expert.algo is not None:  # its own algorithm: its own file, else that algorithm's default
+        algo, config = expert.algo, expert.config
+    else:
+        algo, config = plan.algo, expert.config if expert.config is not None else plan.config
     return replace(
         base,
-        algo=plan.algo,
+        algo=algo,
         env_id=route_env_id(plan.env_id, expert.route),
-        config=plan.config,
+        config=config,
         total_timesteps=steps,
         seed=candidate_seed(base.seed, j),
         out=out / EXPERTS_DIR / expert.folder(j),

@@ -34,9 +34,14 @@ from .balance import check_balance
 from .dotted import set_dotted
 from .paired import check_twin
 
-# sbx_sac: SAC of sbx-rl (Stable-Baselines3 on JAX); tqc: TQC of sb3-contrib (the algos extra).
-ALGOS = ("ppo", "sac", "td3", "tqc", "sbx_sac")
-_EXTRA_ALGOS = {"tqc": ("sb3_contrib", "TQC"), "sbx_sac": ("sbx", "SAC")}
+# sbx_sac: SAC of sbx-rl (Stable-Baselines3 on JAX); tqc: TQC of sb3-contrib (the algos extra);
+# ars: sb3-contrib's ARS, each direction's candidates on one crossing (agents.training.paired_ars).
+ALGOS = ("ppo", "sac", "td3", "tqc", "sbx_sac", "ars")
+_EXTRA_ALGOS = {
+    "tqc": ("sb3_contrib", "TQC"),
+    "sbx_sac": ("sbx", "SAC"),
+    "ars": ("agents.training.paired_ars", "PairedARS"),
+}
 HYPERPARAMS_DIR = Path(__file__).parents[1] / "hyperparams"
 REPO_ROOT = HYPERPARAMS_DIR.parents[1]
 

@@ -118,6 +118,19 @@ class MaglevSB3VecEnv(VecEnv):
         """The base controller of a residual policy, or None."""
         return self.pipeline.base
 
+    def seed_members(self, seeds: Sequence[int]) -> None:
+        """Seed member i with ``seeds[i]`` at the next ``reset()`` (``seed()`` seeds them
+        ``seed + i``): members given one seed ride the same crossing
+        (agents.training.paired_ars)."""
+        seeds = list(seeds)
+        if len(seeds) != self.num_envs or not all(
+            isinstance(s, (int, np.integer)) and not isinstance(s, bool) and s >= 0 for s in seeds
+        ):
+            raise ValueError(
+                f"seeds must be {self.num_envs} integers >= 0, one per member, got {seeds!r}"
+            )
+        self._seeds = [int(s) for s in seeds]
+
     def _rng(self, i: int) -> np.random.Generator:
         seed = self._seeds[i]
         if seed is not None or self.rngs[i] is None:

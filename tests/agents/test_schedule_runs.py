@@ -79,6 +79,38 @@ def test_a_plans_set_is_every_experts_before_its_own(tmp_path: Path) -> None:
     assert windy_args.overrides["env_kwargs.w_gap"] == 0.05  # the expert's over the plan's
 
 
+def test_an_expert_may_train_with_its_own_algorithm_file_and_steps(tmp_path: Path) -> None:
+    from agents.scheduled import expert_args
+    from agents.training.config import TrainArgs, resolve
+
+    data = yaml.safe_load(wind_plan(tmp_path).read_text())
+    data["total_timesteps"] = 5000
+    data["experts"][1].update(algo="ars", total_timesteps=7000)
+    path = tmp_path / "own.yml"
+    path.write_text(yaml.safe_dump(data))
+    plan = load_plan(path)
+    calm, windy = (expert_args(plan, e, TrainArgs(), tmp_path) for e in plan.experts)
+    assert (calm.algo, calm.config, calm.total_timesteps) == ("ppo", plan.config, 5000)
+    # Its own algorithm and no file of its own: that algorithm's default file, not the plan's.
+    assert (windy.algo, windy.config, windy.total_timesteps) == ("ars", None, 7000)
+    assert resolve(windy)["hyperparams"]["n_delta"] == 32
+    # The command line's --total-timesteps comes before both.
+    assert (
+        expert_args(plan, plan.experts[1], TrainArgs(total_timesteps=300), tmp_path).total_timesteps
+        == 300
+    )
+    for item, match in (
+        ({"algo": 3}, r"experts\[1\].algo must be a string"),
+        ({"config": ["a.yml"]}, r"experts\[1\].config must be a path"),
+        ({"total_timesteps": 0}, r"experts\[1\].total_timesteps must be an integer >= 1"),
+    ):
+        bad = yaml.safe_load(wind_plan(tmp_path).read_text())
+        bad["experts"][1].update(item)
+        path.write_text(yaml.safe_dump(bad))
+        with pytest.raises(ValueError, match=match):
+            load_plan(path)
+
+
 def test_a_plans_run_with_goes_into_the_record_and_to_every_controller(tmp_path: Path) -> None:
     from agents.benchmark import parse_controllers
 

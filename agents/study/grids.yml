@@ -8,3 +8,7 @@ development: {n: 24, seed: 1}
 heldout: {n: 24, seed: 8675309}
 # Drawn on 2026-12-24 with secrets.randbelow(2**31), before any learned controller rode it.
 fresh: {n: 24, seed: 1727103425}
+# Drawn on 2026-12-24 with secrets.randbelow(2**31) for the paired-ARS bridge expert
+# (docs/learning.md, "Paired random search on the bridge"), before any controller rode it:
+# `fresh` had been ridden once, by the main job before it.
+fresh2: {n: 24, seed: 1759944198}

@@ -111,6 +111,24 @@ def test_an_expert_may_train_with_its_own_algorithm_file_and_steps(tmp_path: Pat
             load_plan(path)
 
 
+def test_the_ars_route_plan_trains_its_bridge_experts_by_ars(tmp_path: Path) -> None:
+    pytest.importorskip("sb3_contrib")
+    from agents.scheduled import check_plan
+    from agents.training.config import TrainArgs, resolve
+
+    plan = load_plan(ROOT / "agents/schedules/wind4_route_ars.yml")
+    args = {a.out.name: a for a in check_plan(plan, TrainArgs(seed=0), tmp_path)}
+    for name, base in (("bridge", "lqg-scheduled"), ("sky", "skyhook")):
+        cfg = resolve(args[name])
+        assert (cfg["algo"], cfg["env_id"], cfg["base"]) == ("ars", "MaglevBridge-v1", base)
+        assert cfg["total_timesteps"] == 9_600_000 and cfg["shield"] is None
+        assert cfg["env_kwargs"]["deck_observer"] is True
+    # The ground experts are the main job's.
+    main = load_plan(ROOT / "agents/schedules/wind4_route.yml")
+    ground = [e for e in plan.experts if e.route == "ground"]
+    assert ground == [e for e in main.experts if e.route == "ground"]
+
+
 def test_a_plans_run_with_goes_into_the_record_and_to_every_controller(tmp_path: Path) -> None:
     from agents.benchmark import parse_controllers
 

@@ -62,7 +62,7 @@ nav:
   - Sweeps: sweeps.md
   - Other libraries: libraries.md
   - Run folders: run-folders.md
-  - Physics: physics.md
+  - Physics: model.md
   - EMS magnet and gap controller: ems.md
   - Paper reproduction: reproduction/report.md
   - Performance: performance.md
@@ -72,7 +72,7 @@ nav:
       - Environments: api/envs.md
       - Control task: api/task.md
       - Controllers: api/control.md
-      - Physics: api/physics.md
+      - Physics: api/model.md
       - Studies and command line: api/studies.md
       - "agents: controllers": api/agents.md
       - "agents: benchmark, training, sweeps": api/benchmark.md

@@ -83,7 +83,7 @@ class TaskConfig:
         load: payload fraction (0 empty .. 1 fully loaded), number or range.
         control: "heave" (six levitation forces) or "heave+guidance" (plus six guidance forces).
         force_limit_fraction: force per bogie at |action| = 1, as a fraction of the static bogie
-            load (35.0 kN for the Table 2 vehicle). Default 0.3 (10.5 kN): docs/physics.md
+            load (35.0 kN for the Table 2 vehicle). Default 0.3 (10.5 kN): docs/model.md
             estimates that 20-40 % is where active control pays off.
         observation: "sensors" (what an EMS vehicle measures), "full" (whole state) or
             "estimate" (the sensors, then the state estimate of a steady-state Kalman filter

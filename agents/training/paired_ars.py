@@ -68,17 +68,24 @@ class PairedARS(ARS):
             self.num_timesteps = self._stopped_at
         return self
 
-    def _candidate_actions(self, weights: np.ndarray, obs: np.ndarray) -> np.ndarray:
-        """Member i's action from candidate i's weights: the linear policy (without or with its
-        bias), clipped to the action space as the policy's ``predict`` clips it."""
+    def _linear_maps(self, weights: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray | None]:
+        """Each candidate's weight matrix (candidates x actions x observations) and bias (or
+        None), from its parameter vector as the linear policy lays it out: weights, then bias."""
+        na = int(np.prod(self.action_space.shape or ()))
+        n = weights.shape[0]
+        bias = weights[:, na * dim :] if weights.shape[1] == na * dim + na else None
+        return weights[:, : na * dim].reshape(n, na, dim), bias
+
+    def _candidate_actions(
+        self, w: np.ndarray, bias: np.ndarray | None, obs: np.ndarray
+    ) -> np.ndarray:
+        """Member i's action from candidate i's linear map, clipped to the action space as the
+        policy's ``predict`` clips it."""
         space = self.action_space
         assert isinstance(space, spaces.Box)
-        n, dim = obs.shape
-        na = int(np.prod(space.shape))
-        w = weights[:, : na * dim].reshape(n, na, dim)
         act = np.einsum("nad,nd->na", w, obs)
-        if weights.shape[1] == na * dim + na:
-            act = act + weights[:, na * dim :]
+        if bias is not None:
+            act += bias
         return np.clip(act, space.low, space.high)
 
     def evaluate_candidates(
@@ -98,16 +105,18 @@ class PairedARS(ARS):
         seeds = self._crossings.integers(CROSSING_SEED_LOW, CROSSING_SEED_HIGH, self.n_delta)
         # Candidates k and n_delta + k are direction k's + and - (ARS's order).
         inner.seed_members([int(s) for s in np.concatenate([seeds, seeds])])
-        weights = candidate_weights.cpu().numpy().astype(np.float64)
+        obs = np.asarray(env.reset())
+        w, bias = self._linear_maps(
+            candidate_weights.cpu().numpy().astype(np.float64), obs.shape[1]
+        )
         n = self.pop_size
         returns, lengths = np.zeros(n), np.zeros(n, dtype=np.int64)
         live = np.ones(n, dtype=bool)
         self.ep_info_buffer = deque(maxlen=n)  # this rollout's crossings only, as ARS's
         callback.on_rollout_start()
-        obs = np.asarray(env.reset())
         stopped = False
         while live.any():
-            step = env.step(self._candidate_actions(weights, obs))
+            step = env.step(self._candidate_actions(w, bias, obs))
             obs, rewards, dones = np.asarray(step[0]), step[1], step[2]
             if isinstance(env, VecNormalize):
                 rewards = env.get_original_reward()

@@ -6,7 +6,7 @@ position under each controlled primary element, g = rho - E_g q the gap deviatio
 
 Design. The LQR acts on the displacement relative to the static response to the rail,
 q~ = q - S rho with S = K^-1 E_g^T diag(k_p): a still rail costs no force, the vehicle follows
-the guideway at zero frequency (it must: docs/physics.md) and the rail motion enters
+the guideway at zero frequency (it must: docs/model.md) and the rail motion enters
 M q~'' + C q~' + K q~ = E_u^T F_lim a + A_w f_w - M S rho'' - C S rho' as the disturbance to
 reject. The gap is g = -E_g q~ + (I - E_g S) rho; the second term, a rail twist redistributed by
 the secondary suspension (of order k_s / k_v = 4 %), is left out of the design. The discrete

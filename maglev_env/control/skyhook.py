@@ -166,7 +166,7 @@ class GapEnvelope:
 
 # Recorded sweep optimum (agents/tuned/skyhook.md: no gap termination on the tuning seeds,
 # every gap within 90 % of the band, lowest mean Wk-RMS ratio to passive over the bridge and
-# ground scenarios). k_soft = 0.7 is the 0.3 x passive primary of docs/physics.md.
+# ground scenarios). k_soft = 0.7 is the 0.3 x passive primary of docs/model.md.
 DEFAULT_GAINS: dict[str, float] = {
     "c_sky": 80.0e3,
     "c_ground": 0.0,

@@ -80,7 +80,7 @@ def test_the_batched_candidate_actions_are_the_policys_own(with_bias: bool) -> N
     rng = np.random.default_rng(0)
     weights = rng.normal(0.0, 0.3, (4, model.n_params))
     obs = rng.normal(0.0, 1.0, (4, model.observation_space.shape[0])).astype(np.float32)
-    batched = model._candidate_actions(weights, obs)
+    batched = model._candidate_actions(*model._linear_maps(weights, obs.shape[1]), obs)
     for i in range(4):
         model.policy.load_from_vector(weights[i].astype(np.float32))
         own, _ = model.policy.predict(obs[i], deterministic=True)

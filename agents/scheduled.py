@@ -355,6 +355,18 @@ def _all_args(plan: Plan, base: Any, out: Path) -> list[Any]:
     return [expert_args(plan, e, base, out, j) for e in plan.experts for j in range(e.candidates)]
 
 
+def _longest_first(args: list[Any]) -> list[Any]:
+    """The trainings in the order the workers take them: the most steps first, bridge
+    trainings (the slower environment) first among equal steps, so that the long ones do not
+    run alone at the end (longest processing time first; Graham 1969, "Bounds on
+    multiprocessing timing anomalies", SIAM J. Appl. Math. 17). Stable: plan order otherwise."""
+
+    def cost(a: Any) -> tuple[int, bool]:
+        return int(a.total_timesteps or 0), bool(ENV_DEFAULTS.get(a.env_id, (False,))[0])
+
+    return sorted(args, key=cost, reverse=True)
+
+
 def route_env_id(env_id: str, route: str | None) -> str:
     """The environment of ``route`` ("ground", "bridge") of the same version as ``env_id``
     (``env_id`` itself for None); ValueError for an unknown id."""
@@ -532,7 +544,7 @@ def _train_experts(plan: Plan, base: Any, jobs: int, folder: Path, out: Path) ->
         ctx = multiprocessing.get_context("spawn")
         try:
             with ProcessPoolExecutor(max_workers=min(jobs, len(args)), mp_context=ctx) as pool:
-                for done in pool.map(_train_one, args):
+                for done in pool.map(_train_one, _longest_first(args)):
                     print(f"expert done: {done}", flush=True)
         except BrokenProcessPool:
             finished = sorted(p.parent.name for p in (folder / EXPERTS_DIR).glob("*/training.json"))

@@ -87,6 +87,127 @@ SPEED_ANCHORS_KMH = (60.0, 100.0, 140.0)
 """Running speeds (km/h) of the designs' Kalman filters: the benchmark's span and its middle."""
 
 
+class FusedLQGBank:
+    """The designs of a :class:`ScheduledLQG` stepped as one stack: the same filters, gains,
+    gap envelopes and integrals as each :class:`LQGController` alone, every design's matrices
+    stacked along a leading axis so that a step is a few batched products instead of a dozen
+    controllers' worth of small ones (the same arithmetic regrouped: actions within rounding,
+    ``tests/control/test_lqg_schedule.py``).
+
+    Per design d, with z = [y, a_prev] the measurements and the previous action:
+
+        x+ = s (x A'_d + a_prev B'_d) + z Z_d      (the filter update of LQGController,
+                                                     s = 1 once the member has started)
+        a_d = -(x+ K_d + iota_d J_d)               (its LQR law on q - S (rho + T d), q')
+
+    with A'_d = A^T (I - C^T L^T), B'_d = B^T (I - C^T L^T), Z_d = [L^T; -D^T L^T] and K_d the
+    gains of the main and ride designs applied to the estimate's state; the two actions are
+    blended by each design's gap envelope (beta 1 for a design without a ride design). Needs
+    designs of equal shapes without Wk / Wd comfort filter states (``weighting="none"``,
+    vertical control: the schedule's designs); :meth:`supports` says whether a bank can.
+    """
+
+    def __init__(self, designs: Sequence[LQGController]) -> None:
+        if not self.supports(designs):
+            raise ValueError("designs must share their shapes and have no comfort filter states")
+        first = designs[0]
+        self.layout = first.layout
+        self.meas = first._meas
+        self.dt = first.dt
+        a_x, a_p, z_in, k_x, k_i, maps = [], [], [], [], [], []
+        lo, hi, decay, has_env, bounds = [], [], [], [], []
+        for d in designs:
+            kf, m = d.kf, d.kf.model
+            n = kf.a.shape[0]
+            left = np.eye(n) - kf.c.T @ kf.gain.T  # x+ = prior (I - C^T L^T) + ...
+            a_x.append(kf.a.T @ left)
+            a_p.append(kf.b.T @ left)
+            z_in.append(np.vstack([kf.gain.T, -kf.d.T @ kf.gain.T]))
+            # q - S (rho + T d) and q' as maps of the filter state.
+            eye = np.eye(n)
+            rail = m.rail(eye)  # (n, n_gap): row i the rail positions of unit state i
+            q_rel = eye[:, m.index("q")] - rail @ d.rail_static_t
+            v = eye[:, m.index("v")]
+            blocks = d._blocks if len(d._blocks) == 2 else [d._blocks[0]] * 2
+            k_x.append(np.hstack([q_rel @ b[0].T + v @ b[1].T for b in blocks]))
+            k_i.append(np.hstack([b[2].T for b in blocks]))
+            maps.append(d.int_map.T)
+            bounds.append(d.int_bound)
+            env = d.envelope
+            has_env.append(env is not None)
+            lo.append(0.0 if env is None else env.lo)
+            hi.append(1.0 if env is None else env.hi)
+            decay.append(0.0 if env is None else env.decay)
+        self.a_x, self.a_p, self.z_in = np.stack(a_x), np.stack(a_p), np.stack(z_in)
+        self.k_x, self.k_i, self.int_map = np.stack(k_x), np.stack(k_i), np.stack(maps)
+        self.int_bound = np.asarray(bounds)[:, None, None]
+        self.lo, self.hi = np.asarray(lo)[:, None], np.asarray(hi)[:, None]
+        self.decay = np.asarray(decay)[:, None]
+        self.has_env = np.asarray(has_env)[:, None]
+        self.n_actions = first.n_actions
+        self.n_designs = len(designs)
+        self.batch = 0
+
+    @staticmethod
+    def supports(designs: Sequence[LQGController]) -> bool:
+        """Whether the designs can share a bank (equal shapes, no comfort filter states)."""
+        if not designs:
+            return False
+        first = designs[0]
+
+        def shape(d: LQGController) -> tuple[Any, ...]:
+            kf = d.kf
+            return (kf.a.shape, kf.c.shape, d.int_map.shape, d.layout.size, tuple(d._meas))
+
+        return all(
+            d.wk is None and d.wd is None and len(d._blocks) in (1, 2) and shape(d) == shape(first)
+            for d in designs
+        )
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        """Clear the designs' states (of the members in ``mask``)."""
+        if mask is None or self.batch == 0:
+            self.batch = 0
+            return
+        m = np.asarray(mask, dtype=bool).reshape(-1)
+        if m.size != self.batch:
+            raise ValueError(f"mask must have {self.batch} entries, got {m.size}")
+        for state in (self.x, self.iota, self.peak):
+            state[:, m] = 0.0
+        self.started[m] = False
+
+    def _ensure(self, batch: int) -> None:
+        if batch != self.batch:
+            self.batch = batch
+            d, n = self.n_designs, self.a_x.shape[1]
+            self.x = np.zeros((d, batch, n))
+            self.iota = np.zeros((d, batch, self.int_map.shape[2]))
+            self.peak = np.zeros((d, batch))
+            self.started = np.zeros(batch, dtype=bool)
+
+    def act(self, sensors: FloatArray) -> FloatArray:
+        """Every design's action (D, B, n_actions), each clipped to [-1, 1] and rounded to
+        float32 as :meth:`LQGController.act` returns it, for sensor frames (B, frame)."""
+        lay = self.layout
+        self._ensure(sensors.shape[0])
+        prev = lay.get(sensors, "prev_action")
+        z = np.hstack([*(lay.get(sensors, k) for k in self.meas), prev])
+        x = z @ self.z_in
+        if self.started.any():
+            x += self.started[None, :, None] * (self.x @ self.a_x + prev @ self.a_p)
+        self.x = x
+        gap = lay.get(sensors, "gap")
+        both = -(x @ self.k_x + self.iota @ self.k_i)  # (D, B, 2 n_actions): main, ride
+        self.peak = np.maximum(np.abs(gap).max(axis=1)[None, :], self.decay * self.peak)
+        beta = np.where(self.has_env, np.clip((self.peak - self.lo) / (self.hi - self.lo), 0, 1), 1)
+        na = self.n_actions
+        action = beta[..., None] * both[..., :na] + (1.0 - beta[..., None]) * both[..., na:]
+        bound = self.int_bound
+        self.iota = np.clip(self.iota + self.dt * gap @ self.int_map, -bound, bound)
+        self.started[:] = True
+        return np.clip(action, -1.0, 1.0).astype(np.float32).astype(np.float64)
+
+
 class ScheduledLQG:
     """LQG designs blended by the measured speed and the estimated crosswind (module docstring).
 
@@ -96,6 +217,9 @@ class ScheduledLQG:
         speed_anchors_kmh: the speeds of the designs' filters, increasing.
         tau_s: the wind schedule's low-pass time constant (s).
         name: label for benchmarks.
+        fused: step the designs as one :class:`FusedLQGBank` where they allow it (the
+            schedule's do; some five times faster at 64 members); False: each design's own
+            :meth:`LQGController.act` in turn (the reference the bank is tested against).
     """
 
     def __init__(
@@ -105,6 +229,7 @@ class ScheduledLQG:
         speed_anchors_kmh: Sequence[float] = SPEED_ANCHORS_KMH,
         tau_s: float = 1.0,
         name: str = "lqg-scheduled",
+        fused: bool = True,
     ) -> None:
         if config.history != 1:
             raise ValueError(f"history must be 1 for ScheduledLQG, got {config.history!r}")
@@ -140,6 +265,8 @@ class ScheduledLQG:
             ]
             for v in speeds
         ]
+        flat = [design for row in self.designs for design in row]
+        self.bank = FusedLQGBank(flat) if fused and FusedLQGBank.supports(flat) else None
         self.name = name
         self.n_actions = config.n_actions
         self.last_wind_ms: FloatArray | None = None
@@ -147,6 +274,8 @@ class ScheduledLQG:
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Clear every design's and the schedule's state (of the members in ``mask``)."""
         self.wind.reset(mask)
+        if self.bank is not None:
+            self.bank.reset(mask)
         for row in self.designs:
             for design in row:
                 design.reset(mask)
@@ -169,6 +298,12 @@ class ScheduledLQG:
         s0, _, scale = self.layout.slices["speed"]
         w_speed = self.speed_weights(x[:, s0] * scale)
         sensors = x[:, : self.frame]
+        if self.bank is not None:
+            # (B, D) weights in the bank's order: speed anchor i, then regime j.
+            w = (w_speed[:, :, None] * w_wind[:, None, :]).reshape(x.shape[0], -1)
+            action = np.einsum("bd,dba->ba", w, self.bank.act(sensors))
+            out = np.clip(action, -1.0, 1.0).astype(np.float32)
+            return out[0] if single else out
         action = np.zeros((x.shape[0], self.n_actions))
         for i, row in enumerate(self.designs):
             for j, design in enumerate(row):

@@ -308,6 +308,8 @@ class WindSchedule:
         self.moment: FloatArray | None = None  # low-passed |rolling moment| (N m), per member
         self.speed_kmh: FloatArray | None = None  # the last measured running speed, per member
         self.wind_ms: FloatArray | None = None  # the last estimate (m/s), per member
+        self._table: FloatArray | None = None  # _moment_table's, for the speeds below
+        self._table_speed: FloatArray | None = None
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Forget the filtered moment (of the masked members): it restarts from the next
@@ -335,13 +337,26 @@ class WindSchedule:
         """The mean crosswinds (m/s) whose quasi-steady rolling moments at ``speed_ms`` have
         the magnitudes ``moment_nm`` (Eq. 8-9), per member (B,), clipped to the grid: linear
         interpolation in each member's table of the moment over the wind grid (increasing)."""
-        table = np.abs(self.aero.forces(WIND_GRID_MS[None, :], speed_ms[:, None])[..., ROLL])
+        table = self._moment_table(speed_ms)
         m = np.clip(moment_nm, table[:, 0], table[:, -1])
         k = np.clip((table < m[:, None]).sum(axis=1), 1, WIND_GRID_MS.size - 1)
         rows = np.arange(m.size)
         lo, hi = table[rows, k - 1], table[rows, k]
         frac = np.where(hi > lo, (m - lo) / np.where(hi > lo, hi - lo, 1.0), 0.0)
         return WIND_GRID_MS[k - 1] + frac * (WIND_GRID_MS[k] - WIND_GRID_MS[k - 1])
+
+    def _moment_table(self, speed_ms: FloatArray) -> FloatArray:
+        """|rolling moment| (N m) over WIND_GRID_MS at each member's speed (B, grid), kept
+        while the speeds do not change (a crossing's speed is constant: the table is made once
+        per crossing, not on every step)."""
+        speeds = np.asarray(speed_ms, dtype=float)
+        cached = self._table_speed
+        if cached is None or cached.shape != speeds.shape or not np.array_equal(cached, speeds):
+            forces = self.aero.forces(WIND_GRID_MS[None, :], speeds[:, None])
+            self._table = np.abs(forces[..., ROLL])
+            self._table_speed = speeds.copy()
+        assert self._table is not None
+        return self._table
 
     def wind_for(self, moment_nm: float, speed_ms: float) -> float:
         """:meth:`winds_for` of one moment and speed."""

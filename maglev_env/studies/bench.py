@@ -39,6 +39,13 @@ Method:
   shared by all environments are filled beforehand, so they do not count. The peak is mostly
   scratch space of construction and reset (one member at a time), hence far lower per member in
   the vector environment; ``held_per_env_*`` is what stays allocated after those steps.
+- ``base_us_per_step``: microseconds per ``act`` of each base controller of the residual
+  experts (``BASE_NAMES``) on a batch of ``BASE_BATCH`` members' observations of the bridge
+  expert's task (the on-board estimate with the deck observer, 60-140 km/h, 0-14 m/s; recorded
+  beforehand under the passive suspension, so that the timing is the controller's alone), best
+  of ``repeats`` passes over them after a reset; ``lqg-scheduled/each`` is the scheduled LQG with
+  its twelve designs stepped one after the other (``fused=False``), ``scheduled_fused_speedup``
+  that over the fused bank's.
 - ``ppo_fps``: stable-baselines3 PPO with fixed settings (``PPO_SETTINGS``: 8 single
   environments in SB3's DummyVecEnv, 512 steps per rollout and environment, one torch thread)
   learns one rollout as warm-up, then ``ppo_rollouts`` more are timed: timesteps / wall time, as
@@ -105,6 +112,16 @@ PPO_SETTINGS: dict[str, Any] = {
 """PPO of the throughput figures: fixed here, so that figures of different versions compare."""
 TRAINING_CONFIG = ("agents/hyperparams/ppo_expert_fast.yml", "MaglevGround-v1")
 """The main job's expert configuration (hyperparameter file, environment) of ``training_fps``."""
+BASE_NAMES = ("skyhook", "lqg-scheduled", "lqg-scheduled/each")
+BASE_BATCH = 64
+BASE_TASK: dict[str, Any] = {
+    "on_bridge": True,
+    "observation": "estimate",
+    "deck_observer": True,
+    "speed_kmh": (60.0, 140.0),
+    "wind_speed": (0.0, 14.0),
+}
+"""The bridge expert's task (agents/hyperparams/ars.yml) of ``base_us_per_step``."""
 
 KEYS = (
     "single_steps_per_s",
@@ -124,6 +141,8 @@ KEYS = (
     "vector_reset_s",
     "mode_scaling",
     "memory_mb",
+    "base_us_per_step",
+    "scheduled_fused_speedup",
     "ppo_fps",
     "ppo_env_fraction",
     "ppo_side_by_side",
@@ -379,6 +398,38 @@ def _mode_scaling(budget: Budget) -> dict[str, dict[str, float]]:
             env.close()
     base = costs[next(iter(costs))]
     return {n: {"us_per_step": us, "ratio": us / base} for n, us in costs.items()}
+
+
+def _base_costs(budget: Budget) -> dict[str, float]:
+    """Microseconds per ``act`` of each base of BASE_NAMES on BASE_BATCH members (docstring)."""
+    from ..config import TaskConfig
+    from ..control import make_base
+    from ..control.lqg_schedule import ScheduledLQG
+    from ..task import SuspensionTask
+
+    config = TaskConfig(**BASE_TASK)
+    task = SuspensionTask(config, BASE_BATCH)
+    rngs = [np.random.default_rng(i) for i in range(BASE_BATCH)]
+    first = [task.reset_member(i, rngs[i], None) for i in range(BASE_BATCH)]
+    frames = [np.stack(first).astype(np.float32)]
+    zero, active = np.zeros((BASE_BATCH, task.n_actions)), np.ones(BASE_BATCH, dtype=bool)
+    for _ in range(budget.single_steps - 1):
+        frames.append(task.step(zero, rngs, active)[0].astype(np.float32))
+    costs: dict[str, float] = {}
+    for name in BASE_NAMES:
+        base = (
+            ScheduledLQG(config, fused=False) if name.endswith("/each") else make_base(name, config)
+        )
+
+        def block(base: Any = base) -> int:
+            base.reset()
+            for obs in frames:
+                base.act(obs)
+            return len(frames)
+
+        block()  # warm-up: the first batch allocates the controllers' states
+        costs[name] = 1e6 / _best_rate(block, budget.repeats)
+    return costs
 
 
 def _traced_bytes(build: Callable[[], Any]) -> tuple[float, float]:
@@ -649,6 +700,8 @@ def run_bench(budget: Budget, quick: bool = False) -> dict[str, Any]:
     modes = _mode_scaling(budget)
     _progress("memory")
     memory = _memory_mb()
+    _progress("base controllers of the residual experts")
+    bases = _base_costs(budget)
     _progress("PPO")
     ppo_fps, ppo_env = _ppo(budget)
     if budget.side_by_side:
@@ -677,6 +730,8 @@ def run_bench(budget: Budget, quick: bool = False) -> dict[str, Any]:
         "vector_reset_s": vector_reset,
         "mode_scaling": modes,
         "memory_mb": memory,
+        "base_us_per_step": bases,
+        "scheduled_fused_speedup": bases["lqg-scheduled/each"] / bases["lqg-scheduled"],
         "ppo_fps": ppo_fps,
         "ppo_env_fraction": ppo_env,
         "ppo_side_by_side": side_by_side,
@@ -755,6 +810,11 @@ def format_table(data: dict[str, Any]) -> str:
             f"{mem['held_per_env_vector64']:.2f} MB",
         ),
     ]
+    for name, cost in data["base_us_per_step"].items():
+        lines.append(row(f"base {name}, {BASE_BATCH} members", f"{cost:,.0f} us per step"))
+    lines.append(
+        row("scheduled LQG, fused bank speed-up", f"{data['scheduled_fused_speedup']:.2f} x")
+    )
     if data["ppo_fps"] is None:
         lines.append(row("PPO training", "skipped (stable-baselines3 not installed)"))
     else:

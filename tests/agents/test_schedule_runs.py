@@ -129,6 +129,19 @@ def test_the_ars_route_plan_trains_its_bridge_experts_by_ars(tmp_path: Path) -> 
     assert ground == [e for e in main.experts if e.route == "ground"]
 
 
+def test_the_workers_take_the_longest_trainings_first(tmp_path: Path) -> None:
+    # route13's two 9.6M-step bridge trainings go first, then the 3M-step ones in plan order.
+    from agents.scheduled import _all_args, _longest_first
+    from agents.training.config import TrainArgs
+
+    plan = load_plan(ROOT / "agents/schedules/wind4_route_ars.yml")
+    args = _all_args(plan, TrainArgs(seed=0), tmp_path)
+    ordered = [a.out.name for a in _longest_first(args)]
+    assert ordered[:2] == ["bridge", "sky"]
+    assert ordered[2:] == [a.out.name for a in args if a.out.name not in ("bridge", "sky")]
+    assert sorted(ordered) == sorted(a.out.name for a in args)
+
+
 def test_a_plans_run_with_goes_into_the_record_and_to_every_controller(tmp_path: Path) -> None:
     from agents.benchmark import parse_controllers
 

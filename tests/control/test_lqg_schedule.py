@@ -10,7 +10,7 @@ import pytest
 from maglev_env.control.lqg_schedule import REGIME_DESIGNS, RegimeDesign, ScheduledLQG
 from maglev_env.control.lqr import LQGController
 from maglev_env.envs import MaglevBridgeEnv
-from maglev_env.task import TaskConfig
+from maglev_env.task import SuspensionTask, TaskConfig
 
 ESTIMATE = TaskConfig(observation="estimate", on_bridge=False, speed_kmh=80.0, wind_speed=4.0)
 
@@ -103,3 +103,41 @@ def test_bad_arguments_name_themselves(kwargs, match: str) -> None:
 def test_it_needs_the_estimate_observation() -> None:
     with pytest.raises(ValueError, match="observation must be 'estimate'"):
         ScheduledLQG(replace(ESTIMATE, observation="sensors"))
+
+
+def _batch_observations(config: TaskConfig, steps: int) -> list[np.ndarray]:
+    """A batch of 8 members' observations under the passive suspension (zero actions)."""
+    task = SuspensionTask(config, 8)
+    rngs = [np.random.default_rng(11 + i) for i in range(8)]
+    obs = [np.stack([task.reset_member(i, rngs[i], None) for i in range(8)])]
+    active = np.ones(8, dtype=bool)
+    for _ in range(steps):
+        obs.append(task.step(np.zeros((8, task.n_actions)), rngs, active)[0])
+    return obs
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"on_bridge": True, "deck_observer": True, "speed_kmh": (60.0, 140.0)},
+        {"on_bridge": False, "speed_kmh": (70.0, 130.0)},
+    ],
+)
+def test_the_fused_bank_acts_as_each_design_in_turn(kwargs) -> None:
+    # The same observations (and member resets) into the stacked bank and into the twelve
+    # LQGController objects one after the other: the same actions up to rounding. The
+    # members' speeds and winds differ, so every speed anchor and regime takes part.
+    config = TaskConfig(observation="estimate", wind_speed=(2.0, 20.0), **kwargs)
+    fused, each = ScheduledLQG(config), ScheduledLQG(config, fused=False)
+    assert fused.bank is not None and each.bank is None
+    worst, moving = 0.0, 0.0
+    for k, obs in enumerate(_batch_observations(config, 150)):
+        if k == 90:  # a reset of some members mid-way, as the vector environments do
+            mask = np.arange(8) % 3 == 0
+            fused.reset(mask)
+            each.reset(mask)
+        a, b = fused.act(obs), each.act(obs)
+        worst = max(worst, float(np.abs(a - b).max()))
+        moving = max(moving, float(np.abs(b).max()))
+    assert moving > 0.05  # the controllers act (the comparison is not of zeros)
+    assert worst <= 1e-6

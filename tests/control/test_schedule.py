@@ -164,3 +164,17 @@ def test_the_batched_inversion_is_numpy_interp_per_member() -> None:
     for m, v, w in zip(moments, speeds, got, strict=True):
         table = np.abs(sched.aero.forces(np.linspace(0.0, 60.0, 241), v)[:, 2])
         assert w == pytest.approx(float(np.interp(m, table, np.linspace(0.0, 60.0, 241))))
+
+
+def test_the_kept_moment_table_follows_new_speeds() -> None:
+    # The table is made once per set of speeds: after a member's speed changes (a new
+    # crossing), the inversion is that of a schedule that never saw the old speeds.
+    spec = ScheduleSpec((2.0, 5.0))
+    kept = WindSchedule(TaskConfig(observation="estimate"), spec)
+    moments = np.array([5e3, 4e4, 1.2e5])
+    first, second = np.array([20.0, 30.0, 35.0]), np.array([20.0, 17.0, 35.0])
+    kept.winds_for(moments, first)
+    again = kept.winds_for(moments, second)
+    fresh = WindSchedule(TaskConfig(observation="estimate"), spec).winds_for(moments, second)
+    np.testing.assert_array_equal(again, fresh)
+    assert again[1] != kept.winds_for(moments, first)[1]

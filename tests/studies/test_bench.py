@@ -94,6 +94,11 @@ def test_quick_json_keys_and_figures(quick_run: tuple[int, str]) -> None:
     assert data["mode_scaling"]["6"]["ratio"] == pytest.approx(1.0)
     assert {"per_env_single", "per_env_vector64"} <= set(data["memory_mb"])
     assert all(_positive(v) for v in data["memory_mb"].values())
+    bases = data["base_us_per_step"]
+    assert set(bases) == set(bench.BASE_NAMES) and all(_positive(v) for v in bases.values())
+    assert data["scheduled_fused_speedup"] == pytest.approx(
+        bases["lqg-scheduled/each"] / bases["lqg-scheduled"]
+    )
     if HAS_SB3:
         assert _positive(data["ppo_fps"])
         assert 0.0 < data["ppo_env_fraction"] < 1.0
@@ -113,6 +118,7 @@ def test_table_shows_every_figure(quick_run: tuple[int, str]) -> None:
     assert "num_envs=256, random actions 1 " in table and "single env, random actions 0.3" in table
     assert "reset, vector of 64, per member" in table
     assert "num_envs=256, EMS magnets" in table
+    assert "base lqg-scheduled/each, 64 members" in table and "fused bank speed-up" in table
     assert "PPO" in table
     data.update(ppo_fps=None, ppo_env_fraction=None)
     assert "skipped" in bench.format_table(data)

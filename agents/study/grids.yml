@@ -12,3 +12,7 @@ fresh: {n: 24, seed: 1727103425}
 # (docs/learning.md, "Paired random search on the bridge"), before any controller rode it:
 # `fresh` had been ridden once, by the main job before it.
 fresh2: {n: 24, seed: 1759944198}
+# Drawn on 2026-12-24 with secrets.randbelow(2**31) for route14, the main job with the skyhook
+# residual trained at its gate's speeds (docs/learning.md, "The skyhook residual at its own
+# speeds"), before any controller rode it: `fresh2` had been ridden by route13.
+fresh3: {n: 24, seed: 212218639}

@@ -36,7 +36,7 @@ import copy
 import multiprocessing
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field, replace
@@ -491,11 +491,30 @@ def train_scheduled(plan_path: str | Path, base: Any, jobs: int = 2) -> Path:
     return out
 
 
-def _choose_candidate(expert: Expert, seed: int, folder: Path, crossings: int) -> dict[str, Any]:
-    """Validate the candidates of ``expert`` (:func:`agents.candidates.validate`) and keep the
-    best: its path, and every candidate's seed, path and figures for the record."""
+def _validate_one(task: tuple[Path, int]) -> dict[str, float]:
+    """One candidate's validation figures: (run folder, crossings). The same as its entry of
+    :func:`agents.candidates.validate` over all candidates (the same crossings and seeds for
+    every controller), so that the candidates can be validated in parallel."""
+    run, crossings = task
+    return validate([run], crossings)[0]
+
+
+def _validation_tasks(plan: Plan, folder: Path) -> list[tuple[Path, int]]:
+    """(run folder, crossings) of every candidate of every expert that has candidates."""
+    return [
+        (folder / EXPERTS_DIR / e.folder(j), plan.validation_crossings)
+        for e in plan.experts
+        if e.candidates > 1
+        for j in range(e.candidates)
+    ]
+
+
+def _choose_candidate(
+    expert: Expert, seed: int, crossings: int, figures: Sequence[dict[str, float]]
+) -> dict[str, Any]:
+    """Keep the best of the candidates of ``expert`` by their validation ``figures``: its
+    path, and every candidate's seed, path and figures for the record."""
     paths = [f"{EXPERTS_DIR}/{expert.folder(j)}" for j in range(expert.candidates)]
-    figures = validate([folder / p for p in paths], crossings)
     best = choose(figures)
     for j, f in enumerate(figures):
         mark = "  <- kept" if j == best else ""
@@ -536,9 +555,11 @@ def _train_experts(plan: Plan, base: Any, jobs: int, folder: Path, out: Path) ->
         + f", {min(jobs, len(args))} at a time",
         flush=True,
     )
+    tasks = _validation_tasks(plan, folder)
     if jobs == 1:
         for a in args:
             _train_one(a)
+        figures = [_validate_one(t) for t in tasks]
     else:
         # Fresh interpreters: the workers set their own thread counts (train.py --threads).
         ctx = multiprocessing.get_context("spawn")
@@ -546,6 +567,8 @@ def _train_experts(plan: Plan, base: Any, jobs: int, folder: Path, out: Path) ->
             with ProcessPoolExecutor(max_workers=min(jobs, len(args)), mp_context=ctx) as pool:
                 for done in pool.map(_train_one, _longest_first(args)):
                     print(f"expert done: {done}", flush=True)
+                # The candidates' validations in the same workers, side by side.
+                figures = list(pool.map(_validate_one, tasks))
         except BrokenProcessPool:
             finished = sorted(p.parent.name for p in (folder / EXPERTS_DIR).glob("*/training.json"))
             raise ScheduleWorkerError(
@@ -568,7 +591,8 @@ def _train_experts(plan: Plan, base: Any, jobs: int, folder: Path, out: Path) ->
             "path": f"{EXPERTS_DIR}/{e.folder()}",
         }
         if e.candidates > 1:
-            item.update(_choose_candidate(e, base.seed, folder, plan.validation_crossings))
+            own, figures = figures[: e.candidates], figures[e.candidates :]
+            item.update(_choose_candidate(e, base.seed, plan.validation_crossings, own))
         items.append(item)
     record = {
         "format": SCHEDULE_FORMAT,

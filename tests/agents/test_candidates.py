@@ -87,3 +87,10 @@ def test_an_expert_keeps_the_candidate_that_validates_best(
         cfg = yaml.safe_load((out / c["path"] / "config.yml").read_text())
         assert cfg["seed"] == c["seed"]
     assert windy["validation_crossings"] == 2
+    # Each candidate validated on its own (as the workers do, side by side) has the figures of
+    # the candidates validated together.
+    from agents.candidates import validate
+
+    joint = validate([out / c["path"] for c in windy["candidates"]], 2)
+    keys = ("return", "wk_reduction_pct", "band_exits")
+    assert [{k: c[k] for k in keys} for c in windy["candidates"]] == joint

@@ -111,30 +111,41 @@ def test_an_expert_may_train_with_its_own_algorithm_file_and_steps(tmp_path: Pat
             load_plan(path)
 
 
-def test_the_ars_route_plan_trains_its_bridge_experts_by_ars(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("plan_file", "sky_speeds"),
+    [("wind4_route.yml", [60.0, 100.0]), ("wind4_route_ars.yml", [60.0, 140.0])],
+)
+def test_the_ars_route_plans_train_their_bridge_experts_by_ars(
+    tmp_path: Path, plan_file: str, sky_speeds: list[float]
+) -> None:
+    # The main job (route14) and route13: both bridge experts by ARS, the skyhook residual
+    # of the main job at the speeds its gate lets it act (60-100 km/h).
     pytest.importorskip("sb3_contrib")
     from agents.scheduled import check_plan
     from agents.training.config import TrainArgs, resolve
 
-    plan = load_plan(ROOT / "agents/schedules/wind4_route_ars.yml")
+    plan = load_plan(ROOT / "agents/schedules" / plan_file)
     args = {a.out.name: a for a in check_plan(plan, TrainArgs(seed=0), tmp_path)}
     for name, base in (("bridge", "lqg-scheduled"), ("sky", "skyhook")):
         cfg = resolve(args[name])
         assert (cfg["algo"], cfg["env_id"], cfg["base"]) == ("ars", "MaglevBridge-v1", base)
         assert cfg["total_timesteps"] == 9_600_000 and cfg["shield"] is None
         assert cfg["env_kwargs"]["deck_observer"] is True
-    # The ground experts are the main job's.
-    main = load_plan(ROOT / "agents/schedules/wind4_route.yml")
+    sky = resolve(args["sky"])
+    assert sky["env_kwargs"]["speed_kmh"] == sky["eval_env_kwargs"]["speed_kmh"] == sky_speeds
+    assert resolve(args["bridge"])["env_kwargs"]["speed_kmh"] == [60.0, 140.0]
+    # The ground experts are those of the PPO route plan (route10).
+    ppo = load_plan(ROOT / "agents/schedules/wind4_route_ppo.yml")
     ground = [e for e in plan.experts if e.route == "ground"]
-    assert ground == [e for e in main.experts if e.route == "ground"]
+    assert ground == [e for e in ppo.experts if e.route == "ground"]
 
 
 def test_the_workers_take_the_longest_trainings_first(tmp_path: Path) -> None:
-    # route13's two 9.6M-step bridge trainings go first, then the 3M-step ones in plan order.
+    # The main job's two 9.6M-step bridge trainings go first, then the 3M-step ones in plan order.
     from agents.scheduled import _all_args, _longest_first
     from agents.training.config import TrainArgs
 
-    plan = load_plan(ROOT / "agents/schedules/wind4_route_ars.yml")
+    plan = load_plan(ROOT / "agents/schedules/wind4_route.yml")
     args = _all_args(plan, TrainArgs(seed=0), tmp_path)
     ordered = [a.out.name for a in _longest_first(args)]
     assert ordered[:2] == ["bridge", "sky"]

@@ -33,14 +33,16 @@ schedule:
   - null
   - - 80.0
     - 100.0
+run_with:
+  estimator_settle_s: 10.0
 experts:
 - name: calm
   anchor_ms: 0.0
   route: ground
-  path: experts/calm
   fade_ms:
   - 8.0
   - 14.0
+  path: experts/calm
 - name: light
   anchor_ms: 1.5
   route: ground
@@ -111,10 +113,10 @@ experts:
 - name: sky
   anchor_ms: 16.0
   route: bridge
-  path: experts/sky
   speed_gate_kmh:
   - 80.0
   - 100.0
+  path: experts/sky
 scenarios: bridge:100:20,bridge:60:0,bridge:140:10,bridge:100:30,ground:100:20,ground:60:0,ground:140:10,ground:100:30,ground:100:0
 command_line:
   overrides: {}
@@ -123,7 +125,7 @@ command_line:
   n_envs: null
   threads: 1
   jobs: 2
-wall_time_s: 1049.604295584999
+wall_time_s: 1838.8367388529878
 plan_file: agents/schedules/wind4_route.yml
 plan:
   algo: ppo
@@ -132,6 +134,8 @@ plan:
   total_timesteps: 3000000
   schedule:
     tau_s: 1.0
+  run_with:
+    estimator_settle_s: 10.0
   experts:
   - name: calm
     anchor_ms: 0.0
@@ -205,76 +209,31 @@ plan:
   - name: bridge
     anchor_ms: 12.0
     route: bridge
-    set:
-      env_kwargs.wind_speed:
-      - 0.0
-      - 14.0
-      env_kwargs.deck_observer: true
-      base: lqg-scheduled
-      residual_scale: 0.3
-      shield: null
-      eval_freq: 250000
-      eval_env_kwargs:
-        observation: estimate
-        deck_observer: true
-        speed_kmh:
-        - 60.0
-        - 140.0
-        wind_speed:
-        - 0.0
-        - 14.0
-      n_eval_episodes: 12
+    algo: ars
+    total_timesteps: 9600000
   - name: sky
     anchor_ms: 16.0
     route: bridge
     speed_gate_kmh:
     - 80.0
     - 100.0
+    algo: ars
+    total_timesteps: 9600000
     set:
+      base: skyhook
       env_kwargs.wind_speed:
       - 12.0
       - 25.0
-      env_kwargs.deck_observer: true
-      base: skyhook
-      residual_scale: 0.3
-      shield: null
-      eval_freq: 250000
+      env_kwargs.speed_kmh:
+      - 60.0
+      - 100.0
       eval_env_kwargs:
         observation: estimate
         deck_observer: true
         speed_kmh:
         - 60.0
-        - 140.0
+        - 100.0
         wind_speed:
         - 12.0
         - 25.0
-      n_eval_episodes: 12
   scenarios: bridge:100:20,bridge:60:0,bridge:140:10,bridge:100:30,ground:100:20,ground:60:0,ground:140:10,ground:100:30,ground:100:0
-run_with:
-  estimator_settle_s: 10.0
-reanchored_from:
-- anchors_ms:
-  - 0.0
-  - 1.5
-  - 5.0
-  - 18.0
-  - 12.0
-  - 16.0
-  plan: agents/schedules/wind4_route.yml
-  run_with: null
-  fades_ms:
-  - - 8.0
-    - 14.0
-  - null
-  - null
-  - null
-  - null
-  - null
-  speed_gates_kmh:
-  - null
-  - null
-  - null
-  - null
-  - null
-  - - 80.0
-    - 100.0

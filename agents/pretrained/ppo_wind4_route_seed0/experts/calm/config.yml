@@ -66,7 +66,7 @@ set:
     speed_kmh: 100.0
     wind_speed: 0.0
 threads: 1
-command: train.py --schedule agents/schedules/wind4_route.yml --seed 0
+command: train.py --schedule agents/schedules/wind4_route.yml
 versions:
   python: 3.11.7
   maglev_env: 0.1.0

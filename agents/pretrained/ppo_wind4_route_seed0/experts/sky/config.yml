@@ -1,35 +1,34 @@
-algo: ppo
+algo: ars
 env_id: MaglevBridge-v1
 seed: 0
 n_envs: 64
-total_timesteps: 3000000
+total_timesteps: 9600000
 env_kwargs:
   observation: estimate
+  deck_observer: true
   speed_kmh:
   - 60.0
-  - 140.0
+  - 100.0
   wind_speed:
   - 12.0
   - 25.0
-  deck_observer: true
 eval_env_kwargs:
   observation: estimate
+  deck_observer: true
   speed_kmh:
   - 60.0
-  - 140.0
+  - 100.0
   wind_speed:
   - 12.0
   - 25.0
-  deck_observer: true
 stages: []
 normalize:
   norm_obs: true
-  norm_reward: true
+  norm_reward: false
   clip_obs: 10.0
-  gamma: 0.99
-eval_freq: 250000
+eval_freq: 500000
 n_eval_episodes: 12
-checkpoint_freq: 250000
+checkpoint_freq: 500000
 action_noise: null
 base: skyhook
 residual_scale: 0.3
@@ -37,47 +36,32 @@ shield: null
 balance_wind_bin_ms: null
 twin_baseline: false
 hyperparams:
-  policy: MlpPolicy
-  n_steps: 64
-  batch_size: 1024
-  n_epochs: 4
-  gamma: 0.99
-  gae_lambda: 0.95
-  learning_rate: 0.0003
-  clip_range: 0.2
-  ent_coef: 0.0
-  max_grad_norm: 0.5
-  policy_kwargs:
-    log_std_init: -1.0
-    net_arch:
-      pi:
-      - 128
-      - 128
-      vf:
-      - 128
-      - 128
-hyperparams_file: agents/hyperparams/ppo_expert_fast.yml
+  policy: LinearPolicy
+  n_delta: 32
+  n_top: 32
+  learning_rate: 0.015
+  delta_std: 0.02
+  zero_policy: true
+hyperparams_file: agents/hyperparams/ars.yml
 set:
+  base: skyhook
   env_kwargs.wind_speed:
   - 12.0
   - 25.0
-  env_kwargs.deck_observer: true
-  base: skyhook
-  residual_scale: 0.3
-  shield: null
-  eval_freq: 250000
+  env_kwargs.speed_kmh:
+  - 60.0
+  - 100.0
   eval_env_kwargs:
     observation: estimate
     deck_observer: true
     speed_kmh:
     - 60.0
-    - 140.0
+    - 100.0
     wind_speed:
     - 12.0
     - 25.0
-  n_eval_episodes: 12
 threads: 1
-command: train.py --schedule agents/schedules/wind4_route.yml --seed 0
+command: train.py --schedule agents/schedules/wind4_route.yml
 versions:
   python: 3.11.7
   maglev_env: 0.1.0

@@ -75,7 +75,7 @@ set:
     - 25.0
   n_eval_episodes: 4
 threads: 1
-command: train.py --schedule agents/schedules/wind4_route.yml --seed 0
+command: train.py --schedule agents/schedules/wind4_route.yml
 versions:
   python: 3.11.7
   maglev_env: 0.1.0

@@ -30,11 +30,33 @@ def _positive(value: Any) -> bool:
     )
 
 
+# The command's own --quick budget, cut further: every figure is still made (the output's shape
+# is what these tests check), in a few seconds instead of the minute --quick takes.
+TINY = bench.Budget(
+    repeats=1,
+    warmup_steps=5,
+    single_steps=100,
+    pendulum_steps=1000,
+    vector_env_steps=400,
+    min_vector_steps=5,
+    max_vector_steps=40,
+    vector_warmup_steps=5,
+    resets=1,
+    reset_blocks=2,
+    crossings=1,
+    ppo_rollouts=1,
+    side_by_side=False,
+    training_steps=0,
+)
+
+
 @pytest.fixture(scope="module")
 def quick_run() -> tuple[int, str]:
-    # One quick run (well under a minute) shared by the tests that read its output.
+    # One run of the command line's --quick path on the TINY budget, shared by the tests that
+    # read its output.
     out = io.StringIO()
-    with contextlib.redirect_stdout(out):
+    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(out):
+        mp.setattr(bench.Budget, "quick", classmethod(lambda cls: TINY))
         code = bench.main(["--quick", "--json"])
     return code, out.getvalue()
 

@@ -56,7 +56,18 @@ def _main(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str]:
     return code, capsys.readouterr().err
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac", "td3", "tqc", "sbx_sac"])
+# SAC and TQC are slow-marked: TD3 covers the off-policy path (and two threads) in the default
+# run, whose time in a fresh clone (the kernels compiled from scratch) is near its budget.
+@pytest.mark.parametrize(
+    "algo",
+    [
+        "ppo",
+        pytest.param("sac", marks=pytest.mark.slow),
+        "td3",
+        pytest.param("tqc", marks=pytest.mark.slow),
+        "sbx_sac",
+    ],
+)
 def test_train_writes_the_run_folder(tmp_path: Path, algo: str) -> None:
     extra = {"tqc": "sb3_contrib", "sbx_sac": "sbx"}
     if algo in extra:  # the algos extra

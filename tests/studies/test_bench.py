@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import importlib.util
 import io
 import json
@@ -32,7 +33,8 @@ def _positive(value: Any) -> bool:
 
 # The command's own --quick budget, cut further: every figure is still made (the output's shape
 # is what these tests check), in a few seconds instead of the minute --quick takes.
-TINY = bench.Budget(
+TINY = dataclasses.replace(
+    bench.Budget.quick(),
     repeats=1,
     warmup_steps=5,
     single_steps=100,
@@ -43,10 +45,6 @@ TINY = bench.Budget(
     vector_warmup_steps=5,
     resets=1,
     reset_blocks=2,
-    crossings=1,
-    ppo_rollouts=1,
-    side_by_side=False,
-    training_steps=0,
 )
 
 
